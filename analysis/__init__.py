@@ -1,0 +1,1 @@
+"""Causal analysis of recorded traffic and the ``simcars`` command line."""

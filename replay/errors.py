@@ -1,0 +1,49 @@
+"""Typed errors for bad recordings, maps, scenes and configuration.
+
+Every message names the file, the column / key / element, the row where known, what was found and what was
+expected, so that a user can fix the input without reading a traceback from pandas or pyarrow.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+
+class SimCARSError(Exception):
+    """Base class of every error SimCARS raises for bad user input."""
+
+
+class ConfigError(SimCARSError, ValueError):
+    """An option, argument or keyword has a value SimCARS cannot use."""
+
+
+class RecordingFormatError(SimCARSError, ValueError):
+    """A recording file is missing, or one of its columns or rows is not in the dataset's format.
+
+    Attributes:
+        path: the offending file (or directory when a file is missing).
+        column: the offending column, if one.
+        row: 1-based data row (the header is row 0), if one.
+    """
+
+    def __init__(self, path: str | PathLike, message: str, *, column: str | None = None, row: int | None = None):
+        self.path = str(path)
+        self.column = column
+        self.row = row
+        where = self.path
+        if column is not None:
+            where += f", column '{column}'"
+        if row is not None:
+            where += f", row {row}"
+        super().__init__(f"{where}: {message}")
+
+
+class MapFormatError(RecordingFormatError):
+    """A road map (lanelet2 .osm, or the lane markings of a highD recording) cannot be read or is inconsistent.
+
+    ``column`` holds the element (e.g. ``"relation 1203"``) when the problem is inside an .osm file.
+    """
+
+
+class SceneError(SimCARSError, ValueError):
+    """A scene names tracks, frames or files that the recording does not have, or its meta JSON is malformed."""
