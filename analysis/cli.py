@@ -1,20 +1,84 @@
-"""The ``simcars`` command line."""
+"""The ``simcars`` command line: generate synthetic recordings and extract convoy scenes.
+
+Every command reports bad input as one ``simcars: error: ...`` line naming the file, column or option, and
+exits with status 2; nothing already written is lost (outputs are written atomically).
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
+from pathlib import Path
+
+from simcars.replay import DATASETS, SimCARSError
+from simcars.replay.builtin import builtin_dir
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from simcars.replay.synthetic import generate, write_generated
+
+    generated = generate(args.dataset, seconds=args.seconds, seed=args.seed)
+    paths = write_generated(generated, args.out, recording_id=args.recording_id)
+    recording = generated.recording
+    print(f"generated {args.dataset} recording {recording.meta.recording_id}: {len(recording.tracks)} tracks, "
+          f"{args.seconds:g} s, seed {args.seed} -> {Path(args.out)} ({len(paths)} files)")
+    return 0
+
+
+def _scenes(args: argparse.Namespace) -> int:
+    from simcars.replay.scenes import extract_directory
+
+    data_dir = args.data_dir or builtin_dir("highd")
+    series = [s for s in args.series.split(",") if s] if args.series else []
+    scenes = extract_directory(data_dir, args.out, args.trimmed_out, series)
+    print(f"{len(scenes)} convoy scenes from {data_dir} -> {Path(args.out)}")
+    for scene in scenes:
+        print(f"  {scene.stem}: frames {scene.first_frame}..{scene.last_frame}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="simcars", description=__doc__)
-    parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="simcars", description="SimCARS: causal analysis of recorded traffic.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    generate = commands.add_parser(
+        "generate", help="generate a synthetic recording in a dataset's exact file format",
+        description="Simulate traffic with an IDM + MOBIL driver model (reaction delays, speed changes, trucks, "
+                    "lane changes) and write it in the highD / inD / exiD format, with a ground-truth file of who "
+                    "reacted to whom (<stem>_groundTruth.json) and, for inD / exiD, a lanelet2 map.")
+    generate.add_argument("--dataset", required=True, choices=[d for d in DATASETS if d in ("highd", "ind", "exid")])
+    generate.add_argument("--seconds", type=float, required=True, help="recording length (s)")
+    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    generate.add_argument("--out", required=True, help="output directory")
+    generate.add_argument("--recording-id", type=int, default=None, help="recording id / file prefix (default 1)")
+    generate.set_defaults(run=_generate)
+
+    scenes = commands.add_parser(
+        "scenes", help="extract two-vehicle convoy scenes from highD recordings",
+        description="The published convoy extraction of the SimCARS v2 paper: writes <stem>.json (scene meta) "
+                    "and the trimmed recording <stem>-{recordingMeta,tracksMeta,tracks}.csv per scene.")
+    scenes.add_argument("--data-dir", default=None,
+                        help="directory of highD recordings (NN_ or N_ prefixes); default: the built-in data")
+    scenes.add_argument("--out", required=True, help="output directory for the scene meta JSONs")
+    scenes.add_argument("--trimmed-out", default=None, help="directory for the trimmed CSVs (default: --out)")
+    scenes.add_argument("--series", default="",
+                        help="also write the baseline time series <stem>.csv with these variables: a comma list "
+                             "of a (x acceleration), v (x velocity), p (distance travelled)")
+    scenes.set_defaults(run=_scenes)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.run(args)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    try:
+        return args.run(args)
+    except SimCARSError as error:
+        print(f"simcars: error: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

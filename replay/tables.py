@@ -66,6 +66,7 @@ def read_table(path: str | os.PathLike, columns: list[Column], delimiter: str = 
             convert_options=pacsv.ConvertOptions(
                 include_columns=[c.name for c in wanted],
                 column_types=text_columns,
+                null_values=[""],
                 strings_can_be_null=False,
                 quoted_strings_can_be_null=False,
             ),
