@@ -23,6 +23,7 @@ def atomic_paths(*targets: str | os.PathLike) -> Iterator[list[Path]]:
             final.parent.mkdir(parents=True, exist_ok=True)
             handle, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
             os.close(handle)
+            os.chmod(name, 0o666 & ~_umask())  # mkstemp makes owner-only files; give the usual permissions
             temps.append(Path(name))
         yield temps
         for temp, final in zip(temps, finals):
@@ -31,6 +32,12 @@ def atomic_paths(*targets: str | os.PathLike) -> Iterator[list[Path]]:
         for temp in temps:
             with contextlib.suppress(FileNotFoundError):
                 temp.unlink()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

@@ -75,8 +75,25 @@ class ConvoyScene:
                 "independent_ids": list(self.independent_ids)}
 
 
+#: Columns the extraction reads (optional in a highD file, required here).
+NEEDED_COLUMNS = {
+    "tracks_meta": ("id", "initialFrame", "finalFrame", "numFrames", "minXVelocity", "maxXVelocity", "minDHW",
+                    "numLaneChanges"),
+    "tracks": ("id", "frame", "laneId", "followingId"),
+}
+
+
 def extract_convoy_scenes(tables: HighDTables, recording_id: int | None = None) -> list[ConvoyScene]:
-    """The convoy scenes of one highD recording, in the order the published extraction finds them."""
+    """The convoy scenes of one highD recording, in the order the published extraction finds them.
+
+    SceneError naming the file and column if the recording lacks a column the extraction needs.
+    """
+    for part, names in NEEDED_COLUMNS.items():
+        columns = getattr(tables, part)
+        missing = [name for name in names if name not in columns]
+        if missing:
+            path = getattr(tables.files, part)
+            raise SceneError(f"{path}: convoy extraction needs columns {missing}, which the file lacks")
     scene_id = int(tables.recording_meta["id"]) if recording_id is None else int(recording_id)
     frame_rate = float(tables.recording_meta["frameRate"])
     meta = tables.tracks_meta

@@ -117,8 +117,8 @@ def _convert(path: Path, column: Column, values: pa.ChunkedArray) -> np.ndarray:
                 raise RecordingFormatError(
                     path, f"value {array[row - 1]} is not an integer", column=column.name, row=row
                 )
-        return array.astype(np.int64)
-    return array.astype(np.float64)
+        return array.astype(np.int64, copy=False)
+    return array.astype(np.float64, copy=False)
 
 
 def _expected(column: Column) -> str:

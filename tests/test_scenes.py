@@ -163,3 +163,11 @@ def test_load_scene_names_ids_the_recording_lacks(tmp_path):
         (tmp_path / f"{stem}-{part}.csv").write_bytes((REFERENCE / f"{stem}-{part}.csv").read_bytes())
     with pytest.raises(SceneError, match=r"\[99\]"):
         load_scene(path)
+
+
+def test_extraction_names_the_columns_a_minimal_file_lacks():
+    from simcars.replay import find_recording, read_highd_tables
+
+    tables = read_highd_tables(find_recording(REFERENCE, "scene-1-2_follows_1-2_independent"))
+    with pytest.raises(SceneError, match=r"tracksMeta.csv: convoy extraction needs columns \['minXVelocity'"):
+        extract_convoy_scenes(tables)
