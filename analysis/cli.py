@@ -7,11 +7,13 @@ exits with status 2; nothing already written is lost (outputs are written atomic
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from pathlib import Path
 
-from simcars.replay import DATASETS, SimCARSError
+from simcars.replay import DATASETS, ConfigError, SimCARSError
+from simcars.replay.atomic import write_text_atomic
 from simcars.replay.builtin import builtin_dir
 
 
@@ -35,6 +37,19 @@ def _scenes(args: argparse.Namespace) -> int:
     print(f"{len(scenes)} convoy scenes from {data_dir} -> {Path(args.out)}")
     for scene in scenes:
         print(f"  {scene.stem}: frames {scene.first_frame}..{scene.last_frame}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from simcars.analysis.bench_io import bench_io
+
+    if not args.minutes > 0:
+        raise ConfigError(f"--minutes must be positive, got {args.minutes}")
+    result = {"io": bench_io(minutes=args.minutes, seed=args.seed)}
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.out:
+        write_text_atomic(args.out, text + "\n")
     return 0
 
 
@@ -67,6 +82,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also write the baseline time series <stem>.csv with these variables: a comma list "
                              "of a (x acceleration), v (x velocity), p (distance travelled)")
     scenes.set_defaults(run=_scenes)
+
+    bench = commands.add_parser(
+        "bench", help="measure throughput and memory against a baseline run side by side",
+        description="io: write a highD-sized synthetic recording (about 1,500 tracks and 1.2 M rows for 17 "
+                    "minutes), then load it with SimCARS and with plain pandas.read_csv, each in a fresh process; "
+                    "prints seconds, peak memory (MB) and the ratio.")
+    bench.add_argument("target", choices=["io"], help="what to measure")
+    bench.add_argument("--minutes", type=float, default=17.0, help="recording length for io (default 17)")
+    bench.add_argument("--seed", type=int, default=0)
+    bench.add_argument("--out", default=None, help="also save the figures as JSON here")
+    bench.set_defaults(run=_bench)
     return parser
 
 

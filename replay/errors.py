@@ -26,13 +26,16 @@ class RecordingFormatError(SimCARSError, ValueError):
         row: 1-based data row (the header is row 0), if one.
     """
 
+    #: How the message labels ``column``.
+    location_label = "column"
+
     def __init__(self, path: str | PathLike, message: str, *, column: str | None = None, row: int | None = None):
         self.path = str(path)
         self.column = column
         self.row = row
         where = self.path
         if column is not None:
-            where += f", column '{column}'"
+            where += f", {self.location_label} '{column}'"
         if row is not None:
             where += f", row {row}"
         super().__init__(f"{where}: {message}")
@@ -43,6 +46,8 @@ class MapFormatError(RecordingFormatError):
 
     ``column`` holds the element (e.g. ``"relation 1203"``) when the problem is inside an .osm file.
     """
+
+    location_label = "element"
 
 
 class SceneError(SimCARSError, ValueError):

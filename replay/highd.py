@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import math
 import os
-import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +28,7 @@ import pyarrow.csv as pacsv
 from .atomic import atomic_paths
 from .errors import ConfigError, MapFormatError, RecordingFormatError
 from .files import RecordingFiles, find_recording
+from .images import placeholder_png
 from .highd_map import HIGHD_X_RANGE, highd_markings, highd_road_map, lane_band_ids
 from .recording import Recording, RecordingMeta, Track
 from .roadmap import RoadMap
@@ -362,7 +361,7 @@ def write_highd(recording: Recording, directory: str | os.PathLike, stem: str | 
         for table, temp in zip(tables, temps):
             _write_csv(table, temp)
         if len(temps) > len(tables):
-            temps[-1].write_bytes(_placeholder_png())
+            temps[-1].write_bytes(placeholder_png())
     return files
 
 
@@ -623,13 +622,3 @@ def _write_csv(table: pa.Table, path: Path) -> None:
     with open(path, "wb") as handle:
         handle.write((",".join(table.column_names) + "\n").encode())
         pacsv.write_csv(table, handle, pacsv.WriteOptions(include_header=False, quoting_style="none"))
-
-
-def _placeholder_png() -> bytes:
-    """A valid 1×1 grey 8-bit PNG (no image library needed)."""
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-    header = struct.pack(">IIBBBBB", 1, 1, 8, 0, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(b"\x00\x80"))
-            + chunk(b"IEND", b""))

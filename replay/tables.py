@@ -81,7 +81,12 @@ def _first_row(mask: np.ndarray) -> int:
     return int(np.flatnonzero(mask)[0]) + 1
 
 
+_EMPTY = {"int": np.int64, "float": np.float64, "str": object}
+
+
 def _convert(path: Path, column: Column, values: pa.ChunkedArray) -> np.ndarray:
+    if len(values) == 0:  # a header without data rows: pyarrow infers the null type
+        return np.zeros(0, dtype=_EMPTY[column.kind])
     if column.kind == "str":
         return np.asarray(values.to_numpy(zero_copy_only=False), dtype=object)
     if values.null_count:
