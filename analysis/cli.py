@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--seconds", type=float, required=True, help="recording length (s)")
     generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     generate.add_argument("--out", required=True, help="output directory")
-    generate.add_argument("--recording-id", type=int, default=None, help="recording id / file prefix (default 1)")
+    generate.add_argument("--recording-id", type=int, default=None, help="recording id / file prefix (default: a real recording id of the simulated location)")
     generate.set_defaults(run=_generate)
 
     scenes = commands.add_parser(

@@ -14,7 +14,10 @@ PARTS = ("recordingMeta", "tracksMeta", "tracks")
 
 @dataclass(frozen=True)
 class RecordingFiles:
-    """Paths of one recording's three CSV files (they need not exist yet: writers use this too)."""
+    """Paths of one recording's three CSV files (they need not exist yet: writers use this too).
+
+    ``find_recording`` also accepts gzip-compressed files (``.csv.gz``), as the built-in data ship.
+    """
 
     recording_meta: Path
     tracks_meta: Path
@@ -48,10 +51,10 @@ def find_recording(directory: str | os.PathLike, recording: int | str) -> Record
         candidates = [RecordingFiles.from_stem(base, s) for s in dict.fromkeys(stems)]
     else:
         candidates = [RecordingFiles.from_stem(base, recording, "-"), RecordingFiles.from_stem(base, recording)]
-    for files in candidates:
+    for files in map(_existing_or_compressed, candidates):
         if all(p.is_file() for p in files.paths()):
             return files
-    for files in candidates:
+    for files in map(_existing_or_compressed, candidates):
         if files.recording_meta.is_file():
             missing = [p.name for p in files.paths() if not p.is_file()]
             raise RecordingFormatError(base, f"recording {recording!r} is incomplete: missing {missing}")
@@ -59,11 +62,21 @@ def find_recording(directory: str | os.PathLike, recording: int | str) -> Record
     raise RecordingFormatError(base, f"no recording {recording!r} here; looked for {tried}")
 
 
-_ID_PATTERN = re.compile(r"^(\d+)_recordingMeta\.csv$")
+def _existing_or_compressed(files: RecordingFiles) -> RecordingFiles:
+    """Each path, or its ``.gz`` twin where only that exists."""
+    def pick(path: Path) -> Path:
+        compressed = path.with_name(path.name + ".gz")
+        return compressed if not path.is_file() and compressed.is_file() else path
+
+    return RecordingFiles(*(pick(p) for p in files.paths()))
+
+
+_ID_PATTERN = re.compile(r"^(\d+)_recordingMeta\.csv(\.gz)?$")
 
 
 def recording_ids(directory: str | os.PathLike) -> list[int]:
-    """Ids of the recordings in ``directory`` (files ``NN_recordingMeta.csv`` or ``N_recordingMeta.csv``), sorted."""
+    """Ids of the recordings in ``directory`` (files ``NN_recordingMeta.csv`` or ``N_recordingMeta.csv``, or
+    ``.csv.gz``), sorted."""
     base = Path(directory)
     if not base.is_dir():
         raise RecordingFormatError(base, "directory not found")

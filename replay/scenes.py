@@ -36,6 +36,7 @@ from .errors import SceneError
 from .files import RecordingFiles, find_recording, recording_ids
 from .highd import HighDTables, read_highd, read_highd_tables
 from .recording import Recording
+from .tables import open_text
 
 MIN_WINDOW_S = 10.0
 MAX_FOLLOWER_DHW_M = 10.0
@@ -188,7 +189,7 @@ def write_scene(scene: ConvoyScene, tables: HighDTables, out_dir: str | os.PathL
     trimmed = RecordingFiles.from_stem(Path(trimmed_dir or out), scene.stem, "-")
     meta_path = out / f"{scene.stem}.json"
     with atomic_paths(*trimmed.paths()) as (recording_meta, tracks_meta, track_rows):
-        recording_meta.write_bytes(tables.files.recording_meta.read_bytes())
+        _copy_rows(tables.files.recording_meta, recording_meta, None)
         meta = tables.tracks_meta
         alive = (meta["initialFrame"] < scene.last_frame) & (meta["finalFrame"] > scene.first_frame)
         _copy_rows(tables.files.tracks_meta, tracks_meta, alive)
@@ -204,11 +205,14 @@ def write_scene(scene: ConvoyScene, tables: HighDTables, out_dir: str | os.PathL
     return written
 
 
-def _copy_rows(source: Path, target: Path, keep: np.ndarray) -> None:
-    """Copy the header and the data lines of ``source`` where ``keep`` (one bool per data row) is True."""
-    with open(source, encoding="utf-8", newline="") as handle:
+def _copy_rows(source: Path, target: Path, keep: np.ndarray | None) -> None:
+    """Copy the header and the data lines of ``source`` (plain or ``.gz``) where ``keep`` (one bool per data row)
+    is True, or all of them when ``keep`` is None. The target is plain CSV."""
+    with open_text(source) as handle:
         header = handle.readline()
         lines = handle.readlines()
+    if keep is None:
+        keep = np.ones(len(lines), dtype=bool)
     if len(lines) != len(keep):
         raise SceneError(f"{source}: {len(lines)} data lines but {len(keep)} parsed rows; is a row split over lines?")
     with open(target, "w", encoding="utf-8", newline="") as handle:

@@ -7,6 +7,7 @@ or a NaN / infinite number.
 
 from __future__ import annotations
 
+import gzip
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,14 +32,21 @@ class Column:
     optional: bool = False
 
 
+def open_text(path: Path, encoding: str = "utf-8"):
+    """Open a CSV file for reading text; a ``.gz`` file is decompressed on the fly."""
+    if Path(path).suffix == ".gz":
+        return gzip.open(path, "rt", encoding=encoding, newline="")
+    return open(path, encoding=encoding, newline="")
+
+
 def read_header(path: Path, delimiter: str = ",") -> list[str]:
-    """Column names of the CSV file at ``path`` (its first line)."""
+    """Column names of the CSV file at ``path`` (its first line; ``.csv.gz`` files too)."""
     try:
-        with open(path, encoding="utf-8-sig") as handle:
+        with open_text(path, encoding="utf-8-sig") as handle:
             line = handle.readline()
     except FileNotFoundError:
         raise RecordingFormatError(path, "file not found") from None
-    except (OSError, UnicodeDecodeError) as error:
+    except (OSError, EOFError, UnicodeDecodeError) as error:
         raise RecordingFormatError(path, f"cannot read file: {error}") from None
     names = [name.strip() for name in line.rstrip("\r\n").split(delimiter)]
     if not line.strip():
@@ -48,6 +56,8 @@ def read_header(path: Path, delimiter: str = ",") -> list[str]:
 
 def read_table(path: str | os.PathLike, columns: list[Column], delimiter: str = ",") -> dict[str, np.ndarray]:
     """Read ``columns`` of the CSV at ``path``; int → int64, float → float64 (finite), str → object array.
+
+    A ``.csv.gz`` file is decompressed on the fly (pyarrow detects the compression from the suffix).
 
     Optional columns that the file lacks are left out of the result. Extra columns in the file are ignored.
     """
