@@ -42,14 +42,20 @@ def _scenes(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from simcars.analysis.bench_io import bench_io
+    from simcars.analysis.bench_world import bench_world, format_bench_world
 
     if not args.minutes > 0:
         raise ConfigError(f"--minutes must be positive, got {args.minutes}")
-    result = {"io": bench_io(minutes=args.minutes, seed=args.seed)}
-    text = json.dumps(result, indent=2)
-    print(text)
+    targets = ["io", "world"] if args.target == "all" else [args.target]
+    result = {}
+    if "world" in targets:
+        result["world"] = bench_world()
+        print(format_bench_world(result["world"]))
+    if "io" in targets:
+        result["io"] = bench_io(minutes=args.minutes, seed=args.seed)
+        print(json.dumps({"io": result["io"]}, indent=2))
     if args.out:
-        write_text_atomic(args.out, text + "\n")
+        write_text_atomic(args.out, json.dumps(result, indent=2) + "\n")
     return 0
 
 
@@ -85,10 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = commands.add_parser(
         "bench", help="measure throughput and memory against a baseline run side by side",
-        description="io: write a highD-sized synthetic recording (about 1,500 tracks and 1.2 M rows for 17 "
-                    "minutes), then load it with SimCARS and with plain pandas.read_csv, each in a fresh process; "
-                    "prints seconds, peak memory (MB) and the ratio.")
-    bench.add_argument("target", choices=["io"], help="what to measure")
+        description="world: body-steps/s of one 40-body world and of 512 worlds x 8 bodies, clone() time, and "
+                    "highway-env's road simulation with 40 vehicles in the same run (ratios). io: write a "
+                    "highD-sized synthetic recording (about 1,500 tracks and 1.2 M rows for 17 minutes), then load "
+                    "it with SimCARS and with plain pandas.read_csv, each in a fresh process; prints seconds, peak "
+                    "memory (MB) and the ratio. all: both.")
+    bench.add_argument("target", choices=["world", "io", "all"], help="what to measure")
     bench.add_argument("--minutes", type=float, default=17.0, help="recording length for io (default 17)")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--out", default=None, help="also save the figures as JSON here")

@@ -1,0 +1,199 @@
+"""The paper's greedy planner (spec/method.md §5): candidate actions, one batched outcome simulation, reward
+metrics r0..r4 weighted by a reward profile, and the first strict argmax.
+
+Candidates (§5.1): speed goals 0, 2.5, …, 45 m/s × speed-goal times {t0, t0 + 2.5 s, t0 + 5 s} × lane goals (the
+lanes containing the body, their right and left neighbours, and — a fix of §12.3 — their successors) × lane-goal
+times (the same three), ordered speed → lane → speed time → lane time, which decides ties. Because the steering
+look-ahead never drops below 5 s, the lane-goal time cannot change a rollout (§4.5), so by default only the first
+lane time (t0) is kept: the order of the remaining candidates, and so the tie-break, is unchanged.
+
+One planning call is one rollout: the world is cloned once per candidate (and per world already in the batch, e.g.
+factual and counterfactual), the planned body is put under control with its candidate, and all worlds advance
+together for the horizon (§5.2). Reward metrics (§5.3) of an outcome with lane transitions lt, final longitudinal
+speed fs (m/s), distance headway dh (m) and max environment force mef (N):
+
+    r0 = e^(−lt) / (e^(−lt) + 1)              lane change (0.5 without one)
+    r1 = min(dh / (n · fs), 1)                headway, n = 2 s ("two-second rule"); fs = 0 gives 1
+    r2 = e^(0.05 (fs − v_lim))                fast, v_lim = 31.3 m/s
+    r3 = e^(−0.05 fs)                         slow
+    r4 = 1 if mef ≤ F_lim else 0              collision-free, F_lim = 1000 N
+    R  = w · (r0, r1, r2, r3, r4) + bias
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from simcars.replay import ConfigError
+
+from .state import Action, Outcome
+
+#: Candidate speed goals (m/s): 0, 2.5, …, 45.
+SPEED_GOALS = np.arange(0.0, 45.0 + 1e-9, 2.5)
+#: Candidate goal-time offsets from the planning frame (s).
+GOAL_OFFSETS = (0.0, 2.5, 5.0)
+#: Names of the five reward metrics, in weight order.
+METRICS = ("lane_change", "headway", "fast", "slow", "collision")
+
+
+@dataclass(frozen=True)
+class RewardProfile:
+    """Weights of the reward metrics r0..r4 and the bias (dimensionless), with the metrics' constants.
+
+    Attributes:
+        weights: (5,) weights of (lane change, headway, fast, slow, collision).
+        bias: constant term.
+        speed_limit: v_lim of r2 (m/s).  force_limit: F_lim of r4 (N).  headway_time: n of r1 (s).
+    """
+
+    weights: np.ndarray = field(default_factory=lambda: np.zeros(5))
+    bias: float = 0.0
+    speed_limit: float = 31.3
+    force_limit: float = 1000.0
+    headway_time: float = 2.0
+
+    def __post_init__(self) -> None:
+        weights = np.array(self.weights, dtype=np.float64).reshape(-1)
+        if weights.shape != (5,) or not np.all(np.isfinite(weights)) or not np.isfinite(self.bias):
+            raise ConfigError(f"a reward profile needs 5 finite weights and a finite bias, got {self.weights!r}, "
+                              f"bias {self.bias!r}")
+        weights.setflags(write=False)
+        object.__setattr__(self, "weights", weights)
+
+    def as_dict(self) -> dict[str, float]:
+        """Metric name → weight, plus ``bias``."""
+        return {**{name: float(w) for name, w in zip(METRICS, self.weights)}, "bias": float(self.bias)}
+
+
+def reward_features(outcome: Outcome, profile: RewardProfile = RewardProfile()) -> np.ndarray:
+    """The metrics (r0..r4) of every entry of ``outcome``: shape ``outcome.final_speed.shape + (5,)``."""
+    lt = np.asarray(outcome.lane_transitions, dtype=np.float64)
+    fs = np.asarray(outcome.final_speed, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r0 = 1.0 / (1.0 + np.exp(lt))
+        r1 = np.minimum(np.asarray(outcome.dist_headway) / (profile.headway_time * fs), 1.0)
+        r2 = np.exp(0.05 * (fs - profile.speed_limit))
+        r3 = np.exp(-0.05 * fs)
+    r4 = (np.asarray(outcome.max_env_force) <= profile.force_limit).astype(np.float64)
+    return np.stack([r0, r1, r2, r3, r4], axis=-1)
+
+
+def rewards(features: np.ndarray, profile: RewardProfile) -> np.ndarray:
+    """R = w · r + bias for features shaped (..., 5)."""
+    return features @ profile.weights + profile.bias
+
+
+def first_best(values: np.ndarray) -> np.ndarray:
+    """Index of the first strictly greatest value along the last axis; NaN never wins (as the reference's ``>``)."""
+    cleaned = np.where(np.isnan(values), -np.inf, values)
+    return np.argmax(cleaned, axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """Candidate actions of one planning call, each (K,): speed goal (m/s) and its frame, lane goal id and its
+    frame (goal frames may be fractional: 2.5 s after a frame is 62.5 frames of 40 ms later)."""
+
+    speed: np.ndarray
+    speed_frame: np.ndarray
+    lane: np.ndarray
+    lane_frame: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.speed)
+
+    def action(self, index: int | np.ndarray) -> Action:
+        """The candidate(s) at ``index`` as an Action (arrays when ``index`` is an array)."""
+        return Action(self.speed[index], self.speed_frame[index], self.lane[index], self.lane_frame[index])
+
+    def tiled(self, worlds: int) -> Action:
+        """The candidates repeated for ``worlds`` worlds (world-major), as one batched Action."""
+        return Action(*(np.tile(a, worlds) for a in (self.speed, self.speed_frame, self.lane, self.lane_frame)))
+
+
+def candidate_grid(frame: int, lane_options: Sequence[int], frame_rate: float = 25.0,
+                   lane_times: bool = False) -> Candidates:
+    """The candidate grid of §5.1 at ``frame``, in the reference order (speed → lane → speed time → lane time).
+
+    ``lane_times=True`` keeps the three lane-goal times (3× duplicates that cannot change a rollout) for
+    bit-level comparison with the reference's design matrices.
+    """
+    if not lane_options:
+        raise ConfigError(f"no lane options at frame {frame}: the body is on no lane of the map")
+    offsets = np.asarray(GOAL_OFFSETS) * frame_rate
+    lane_offsets = offsets if lane_times else offsets[:1]
+    speed, lane, speed_time, lane_time = np.meshgrid(SPEED_GOALS, np.asarray(lane_options, dtype=np.int64),
+                                                     offsets, lane_offsets, indexing="ij")
+    return Candidates(speed.ravel(), frame + speed_time.ravel(), lane.ravel(), frame + lane_time.ravel())
+
+
+def lane_options(road_map, containing: Sequence[int], successors: bool = True) -> tuple[int, ...]:
+    """Lane goals offered to a body whose centre lies in lanes ``containing`` (map order): per containing lane
+    its right neighbour, itself, its left neighbour (the reference's observed order), then — the fix of §12.3 —
+    the successors of the containing lanes; duplicates dropped, first occurrence kept."""
+    options: list[int] = []
+    for lane_id in containing:
+        lane = road_map.lane(lane_id)
+        options += [i for i in (lane.right_id, lane_id, lane.left_id) if i is not None]
+    if successors:
+        for lane_id in containing:
+            options += list(road_map.lane(lane_id).successors)
+    return tuple(dict.fromkeys(options))
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """The result of one (batched) planning call for B worlds and K candidates.
+
+    Attributes:
+        candidates: the K candidate actions.
+        outcome: the simulated outcomes of the planned body, each field (B, K).
+        features: (B, K, 5) reward metrics.  rewards: (B, K) or None without a profile.
+        best: (B,) index of the best candidate per world (None without a profile).
+    """
+
+    candidates: Candidates
+    outcome: Outcome
+    features: np.ndarray
+    rewards: np.ndarray | None
+    best: np.ndarray | None
+
+    def best_action(self, world: int = 0) -> Action:
+        """The best candidate of world ``world``."""
+        if self.best is None:
+            raise ConfigError("this plan was simulated without a reward profile: there is no best action")
+        return self.candidates.action(int(self.best[world]))
+
+
+def simulate_candidates(world, body_id: int, frame: int, horizon: int, candidates: Candidates | None = None,
+                        profile: RewardProfile | None = None) -> Plan:
+    """Simulate every candidate of body ``body_id`` from ``frame`` for ``horizon`` frames in every world of
+    ``world`` (B worlds, already at ``frame``), in one batched rollout of B·K worlds; score them when a profile
+    is given (the first strict argmax per world). The input world is not changed.
+
+    ``candidates`` default to the grid over the body's lane options at ``frame`` (in world 0).
+    """
+    if world.frame != frame:
+        raise ConfigError(f"the world is at frame {world.frame}, not at the planning frame {frame}")
+    if horizon < 1:
+        raise ConfigError(f"the planning horizon must be at least one frame, got {horizon}")
+    if candidates is None:
+        containing = world.lanes_containing(body_id)
+        options = lane_options(world.recording.road_map, containing, world.config.follow_successors)
+        candidates = candidate_grid(frame, options, world.recording.meta.frame_rate)
+    worlds = world.batch_size
+    trial = world.clone(len(candidates))
+    trial.do(body_id, candidates.tiled(worlds), frame)
+    outcome = trial.rollout(horizon, [body_id])
+    shaped = Outcome(*(np.asarray(getattr(outcome, name)).reshape(worlds, len(candidates))
+                       for name in ("lane_transitions", "final_speed", "dist_headway", "max_env_force",
+                                    "action_done", "present")),
+                     body_ids=outcome.body_ids, frame=outcome.frame)
+    features = reward_features(shaped, profile or RewardProfile())
+    if profile is None:
+        return Plan(candidates, shaped, features, None, None)
+    values = rewards(features, profile)
+    return Plan(candidates, shaped, features, values, first_best(values))

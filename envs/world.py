@@ -1,0 +1,554 @@
+"""The World: B worlds × N bodies of one recording, advanced together by the SCM's structural equations.
+
+One mechanism serves RL rollouts, planning and counterfactuals (DESIGN.md, "The World"): build a World from a
+recording at a frame (every body RECORDED, following its log; bodies outside their recorded life ABSENT),
+``clone`` it into a batch, intervene with ``do`` (from a frame on a body is CONTROLLED: simulated by the
+controller of spec §4 and the dynamics of §2–3 with the given action, per world if the action holds arrays), and
+``rollout``: every world and body advances at once (vectorised numpy, no loop over bodies or worlds), while the
+outcome metrics of spec §5.2 accumulate on the way.
+
+One step from frame t to t + 1 (dt = 1/frame rate, 0.04 s):
+1. controlled bodies: controls T(t), δ(t) from the state at t and F_env(t) (``controller``), accelerations
+   a(t), α(t) from the FWD bicycle (``dynamics``) — except in the body's first simulated step (t = t0), which uses
+   the *recorded* a(t0), α(t0), so that the state at t0 + dt equals the record (spec §2.7); then integrate (§2.5);
+2. recorded bodies: the state at t + 1 is their log (absent outside it);
+3. at t + 1: environment force, torque and headway of every body (drag; collisions among all present bodies,
+   recorded or controlled, act on the controlled ones — ``environment``); lanes containing each centre;
+   accumulate signed lane transitions (t ≥ t0) and max |F_env| (t > t0).
+
+Fidelity switches (``WorldConfig``; DESIGN.md "Fidelity"): the defaults fix the reference's defects of spec §12 —
+heading unwrapped before differencing (§12.1), the causing car brakes with −3260 N·m (§12.2), lane successors
+followed (§12.3), exact contact geometry (§12.4), exact sin/cos; ``WorldConfig.reference()`` reproduces the
+reference where that is possible (golden tests).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from simcars.replay import ConfigError, Recording, SceneError
+
+from .contacts import CONTACT_MODELS
+from .controller import MAX_TORQUE, motor_torque, steering_angle
+from .dynamics import accelerations, fwd_car_forces, integrate
+from .environment import BodyGeometry, environment
+from .lanes import LaneIndex
+from .recorded import RecordedStates, recorded_states
+from .state import INT, REAL, Action, BodyMode, Outcome, WorldState
+from .trig import Trig
+from .vehicles import BodyParams, body_params
+
+__all__ = ["World", "WorldConfig"]
+
+#: |u − v_g| (m/s) within which a speed goal counts as reached (spec §5.2).
+SPEED_DONE_TOLERANCE = 1.0
+#: The reference's lower torque clamp of a counterfactual's causing car (spec §12.2).
+REFERENCE_CAUSING_MIN_TORQUE = -163.0
+#: Largest recorded-state table (frames × bodies × 9 float64) a World builds; beyond it ask for a window.
+MAX_RECORDED_BYTES = 1 << 30
+
+_PX, _PY, _VX, _VY, _TH, _W = (REAL[k] for k in ("px", "py", "vx", "vy", "heading", "yaw_rate"))
+_COS, _SIN = REAL["cos_h"], REAL["sin_h"]
+_FX, _FY, _TAU, _DH = (REAL[k] for k in ("env_fx", "env_fy", "env_torque", "headway"))
+_AX, _AY, _AL = REAL["ax"], REAL["ay"], REAL["yaw_accel"]
+_TQ, _ST, _PHI = REAL["torque"], REAL["steer"], REAL["steer_term"]
+_VG, _TMIN, _MAXEF = REAL["speed_goal"], REAL["min_torque"], REAL["max_env_force"]
+_FVG, _FLG = REAL["speed_goal_frame"], REAL["lane_goal_frame"]
+_MODE, _START, _LG = INT["mode"], INT["sim_start"], INT["lane_goal"]
+_OSTART, _CUMLT, _LASTLT, _PRESENT = (INT[k] for k in ("outcome_start", "lane_transitions", "last_transition",
+                                                        "present"))
+#: Rows of RecordedStates.values → the state fields they fill.
+_FROM_RECORD = np.array([_PX, _PY, _TH, _VX, _VY, _W])
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Every option of a World in one place (defaults: the paper's method without the reference's defects).
+
+    Attributes:
+        unwrap_heading: difference the unwrapped recorded heading (True) or the raw one like the reference,
+            whose yaw-rate spikes make left-driving highD cars spin (spec §12.1).
+        min_torque, max_torque: torque clamp of a controlled body (N·m): ∓3260.
+        causing_min_torque: lower clamp for a body started with ``do(..., causing=True)`` (N·m); the reference's
+            −163 (spec §12.2) or, by default, the same −3260 as everyone.
+        follow_successors: the lane controller follows lane successors (curved lanelet roads; spec §12.3).
+        contact_model: "penetration" (default) — contact direction along the axis of least penetration
+            (``contacts.penetration_contact``) — or "corner", the contact rule of spec §3.4. With the corner rule
+            (even with its defects fixed) rear-end and head-on crashes mostly get a *sideways* direction, because
+            after one 40 ms step the penetration exceeds the lateral margin between the boxes; the cars then pass
+            through each other (on the golden design matrix of car 1 it detects 162 of the reference's 216
+            colliding candidates, least penetration exactly those 216).
+        exact_contact: for the corner rule: exact geometry (True), or the reference's defects as far as they can
+            be reproduced (False, spec §12.4).
+        trig_table: the reference's 360000-bin sin/cos table instead of exact trigonometry (spec §2.3); only for
+            bit-near comparisons with the reference.
+        reference_lane_projection: on lanelet maps, map the steering look-ahead point onto the goal lane with the
+            reference's segment walk (spec §9.3) instead of the nearest centre-line point (highD: no difference).
+    """
+
+    unwrap_heading: bool = True
+    min_torque: float = -MAX_TORQUE
+    max_torque: float = MAX_TORQUE
+    causing_min_torque: float = -MAX_TORQUE
+    follow_successors: bool = True
+    exact_contact: bool = True
+    contact_model: str = "penetration"
+    trig_table: bool = False
+    reference_lane_projection: bool = False
+
+    def __post_init__(self) -> None:
+        if self.contact_model not in CONTACT_MODELS:
+            raise ConfigError(f"WorldConfig.contact_model must be one of {CONTACT_MODELS}, got "
+                              f"{self.contact_model!r}")
+        for name in ("min_torque", "max_torque", "causing_min_torque"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"WorldConfig.{name} must be a finite number of N·m, got {value!r}")
+        if not self.min_torque <= 0.0 <= self.max_torque or self.causing_min_torque > self.max_torque:
+            raise ConfigError(f"WorldConfig torque clamps must satisfy min_torque <= 0 <= max_torque and "
+                              f"causing_min_torque <= max_torque, got {self.min_torque}, {self.max_torque}, "
+                              f"{self.causing_min_torque}")
+
+    @classmethod
+    def reference(cls) -> WorldConfig:
+        """The reference implementation's behaviour where reproducible: raw heading differences, −163 N·m for the
+        causing car, no lane successors, the corner contact rule with its defects, the sin/cos table, the
+        reference's lanelet projection."""
+        return cls(unwrap_heading=False, causing_min_torque=REFERENCE_CAUSING_MIN_TORQUE, follow_successors=False,
+                   exact_contact=False, contact_model="corner", trig_table=True, reference_lane_projection=True)
+
+    def replace(self, **changes) -> WorldConfig:
+        """A copy with some options changed (ConfigError for unknown names)."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ConfigError(f"unknown WorldConfig option(s) {unknown}; options are {sorted(known)}")
+        return replace(self, **changes)
+
+
+class World:
+    """B worlds × N bodies; see the module docstring. Build with ``World.from_recording``.
+
+    Shared by every clone (never copied, never modified): the recording and its map, the bodies' constants
+    (``params``), the recorded states (``recorded``), the lane index and the config. Owned by each World: its
+    ``state`` (three arrays, see ``state.WorldState``).
+    """
+
+    def __init__(self, recording: Recording, body_ids: np.ndarray, params: BodyParams, recorded: RecordedStates,
+                 lanes: LaneIndex, config: WorldConfig, state: WorldState):
+        self.recording = recording
+        self.body_ids = body_ids
+        self.params = params
+        self.recorded = recorded
+        self.lane_index = lanes
+        self.config = config
+        self.state = state
+        self.geometry = BodyGeometry.of(params)
+        self.trig = Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd")
+        self.dt = 1.0 / recording.meta.frame_rate
+        self.frame_ms = 1000.0 / recording.meta.frame_rate
+        self._column = {int(i): n for n, i in enumerate(body_ids)}
+
+    # ------------------------------------------------------------------------------------------- construction
+
+    @classmethod
+    def from_recording(cls, recording: Recording, frame: int, body_ids: Sequence[int] | None = None, *,
+                       last_frame: int | None = None, config: WorldConfig | None = None) -> World:
+        """One world at ``frame`` with every body RECORDED (ABSENT where it is not recorded).
+
+        Args:
+            recording: the recording (shared, never copied).
+            frame: start frame (integer frame index of the recording).
+            body_ids: track ids of the bodies; default every track recorded in frames ``frame..last_frame``.
+            last_frame: last frame of recorded data the world uses (default: the recording's last frame);
+                stepping beyond it leaves only controlled bodies. The recorded states are a dense
+                (frames × bodies) table, so pass a window for long recordings (ConfigError beyond 1 GiB).
+            config: WorldConfig (default ``WorldConfig()``).
+        """
+        config = WorldConfig() if config is None else config
+        first_rec, last_rec = recording.frame_range
+        frame = _integer(frame, "frame")
+        last_frame = last_rec if last_frame is None else _integer(last_frame, "last_frame")
+        if not first_rec <= frame <= last_rec:
+            raise SceneError(f"frame {frame} is outside recording {recording.meta.recording_id}'s frames "
+                             f"{first_rec}..{last_rec}")
+        if last_frame < frame:
+            raise SceneError(f"last_frame {last_frame} is before the start frame {frame}")
+        if body_ids is None:
+            tracks = [t for t in recording.tracks.values() if t.first_frame <= last_frame and t.last_frame >= frame]
+        else:
+            tracks = [recording.track(_integer(i, "body id")) for i in body_ids]
+            ids = [t.id for t in tracks]
+            if len(set(ids)) != len(ids):
+                raise ConfigError(f"body ids must be distinct, got {list(body_ids)}")
+        if not tracks:
+            raise SceneError(f"no track of recording {recording.meta.recording_id} is recorded in frames "
+                             f"{frame}..{last_frame}")
+        size = (last_frame - frame + 2) * len(tracks) * 9 * 8
+        if size > MAX_RECORDED_BYTES:
+            raise ConfigError(f"frames {frame}..{last_frame} with {len(tracks)} bodies need {size / 2**30:.1f} GiB "
+                              f"of recorded states; pass a smaller last_frame (or body_ids)")
+        ids = np.array([t.id for t in tracks], dtype=np.int64)
+        ids.setflags(write=False)
+        params = body_params(tracks, recording.meta.dataset)
+        recorded = recorded_states(recording, tracks, frame - 1, last_frame, config.unwrap_heading)
+        lanes = LaneIndex(recording.road_map, config.follow_successors, config.reference_lane_projection)
+        state = WorldState.empty(frame, 1, len(tracks), len(lanes))
+        world = cls(recording, ids, params, recorded, lanes, config, state)
+        world._start(frame)
+        return world
+
+    def _start(self, frame: int) -> None:
+        s = self.state
+        r, it = s.real, s.ints
+        r[_TQ] = r[_ST] = r[_PHI] = r[_VG] = np.nan
+        r[_TMIN] = self.config.min_torque
+        it[_MODE] = BodyMode.RECORDED
+        it[_LG] = -1
+        it[_OSTART] = frame
+        previous = self.recorded.row(frame - 1)
+        rec = self.recorded
+        before = self.lane_index.contains(rec.field("px")[previous], rec.field("py")[previous])
+        before &= rec.present[previous]
+        self._load_recorded(np.ones_like(it[_MODE], dtype=bool), frame)
+        self._update_environment(np.zeros_like(it[_MODE], dtype=bool))
+        now = self.lane_index.contains(r[_PX], r[_PY]) & (it[_PRESENT] == 1)
+        it[_LASTLT] = self.lane_index.transitions(before[:, None], now)
+        it[_CUMLT] = it[_LASTLT]
+        s.lanes = np.moveaxis(now, 0, -1)
+
+    # ------------------------------------------------------------------------------------------- properties
+
+    @property
+    def frame(self) -> int:
+        """The current frame (all worlds advance together)."""
+        return self.state.frame
+
+    @property
+    def batch_size(self) -> int:
+        """B, the number of worlds."""
+        return self.state.worlds
+
+    @property
+    def num_bodies(self) -> int:
+        """N, the number of bodies per world."""
+        return self.state.bodies
+
+    def __repr__(self) -> str:
+        return (f"World({self.batch_size} worlds x {self.num_bodies} bodies of {self.recording!r}, "
+                f"frame {self.frame})")
+
+    def column(self, body_id: int) -> int:
+        """Column (body index) of track ``body_id``; SceneError naming the bodies if it is not one."""
+        try:
+            return self._column[int(body_id)]
+        except (KeyError, TypeError, ValueError):
+            raise SceneError(f"body {body_id!r} is not in this world; its bodies are "
+                             f"{[int(i) for i in self.body_ids]}") from None
+
+    def lanes_containing(self, body_id: int, world: int = 0) -> tuple[int, ...]:
+        """Ids of the lanes containing ``body_id``'s centre in world ``world`` at the current frame (map order)."""
+        return tuple(int(i) for i in self.lane_index.ids[self.state.lanes[world, self.column(body_id)]])
+
+    @property
+    def modes(self) -> np.ndarray:
+        """(B, N) BodyMode values at the current frame (ABSENT where the body does not exist; a CONTROLLED
+        body scheduled to start later shows RECORDED until its start)."""
+        it = self.state.ints
+        mode = np.where((it[_MODE] == BodyMode.CONTROLLED) & (it[_START] <= self.frame),
+                        BodyMode.CONTROLLED, BodyMode.RECORDED)
+        return np.where(it[_PRESENT] == 1, mode, BodyMode.ABSENT).astype(np.int8)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(B, N, 2) box centres (m), a copy."""
+        return np.stack([self.state.real[_PX], self.state.real[_PY]], axis=-1)
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(B, N, 2) velocities (m/s), a copy."""
+        return np.stack([self.state.real[_VX], self.state.real[_VY]], axis=-1)
+
+    @property
+    def headings(self) -> np.ndarray:
+        """(B, N) headings (rad), a copy."""
+        return self.state.real[_TH].copy()
+
+    @property
+    def longitudinal_speeds(self) -> np.ndarray:
+        """(B, N) u = v·d (m/s), a copy."""
+        r = self.state.real
+        return r[_VX] * r[_COS] + r[_VY] * r[_SIN]
+
+    # ------------------------------------------------------------------------------------------- intervention
+
+    def do(self, body_id: int, action: Action, from_frame: int, *, worlds=None, causing: bool = False) -> None:
+        """Intervene on body ``body_id``'s controller input: from ``from_frame`` it is CONTROLLED with ``action``.
+
+        A body still following its log at ``from_frame`` is simulated from its recorded state there (spec §2.7:
+        the first step uses the recorded accelerations; controller forces act from the next step), so
+        ``from_frame`` must lie inside its recorded life, not at its first or last frame (where the recorded
+        acceleration does not exist), and not before the current frame. A body already being simulated gets the
+        new action at once (``from_frame`` must be the current frame). Either way its outcome accumulators
+        restart at ``from_frame``.
+
+        Args:
+            body_id: track id.  action: the Action (fields scalar or shaped (number of selected worlds,)).
+            from_frame: integer frame.  worlds: which worlds (index array, slice or bool mask; default all).
+            causing: use ``config.causing_min_torque`` as the body's lower torque clamp (the causing car of a
+                counterfactual) instead of ``config.min_torque``.
+        Raises SceneError for an unknown body or a frame outside its life, ConfigError for bad actions.
+        """
+        column = self.column(body_id)
+        from_frame = _integer(from_frame, "from_frame")
+        selected = self._worlds(worlds)
+        count = len(selected)
+        speed = _per_world(action.speed, count, "speed goal", float)
+        if not np.all(np.isfinite(speed)) or np.any(speed < 0):
+            bad = speed[~(np.isfinite(speed) & (speed >= 0))][0]
+            raise ConfigError(f"speed goal of body {body_id} must be a finite speed >= 0 m/s, got {bad}")
+        speed_frame = _per_world(action.speed_frame, count, "speed goal frame", float)
+        lane_frame = speed_frame if action.lane_frame is None else _per_world(action.lane_frame, count,
+                                                                              "lane goal frame", float)
+        for name, value in (("speed goal frame", speed_frame), ("lane goal frame", lane_frame)):
+            if not np.all(np.isfinite(value)):
+                raise ConfigError(f"{name} of body {body_id} must be a finite frame index, got "
+                                  f"{value[~np.isfinite(value)][0]}")
+        if action.lane is None:
+            lane_goal = np.full(count, -1, dtype=np.int64)
+        else:
+            lane_ids = _per_world(action.lane, count, "lane goal", int)
+            lane_goal = np.array([self.lane_index.index_of(i) for i in lane_ids], dtype=np.int64)
+            if np.any(lane_goal < 0):
+                bad = lane_ids[lane_goal < 0][0]
+                raise ConfigError(f"lane goal {bad} of body {body_id} is not a lane of the map; lanes are "
+                                  f"{sorted(int(i) for i in self.lane_index.ids)}")
+        if from_frame < self.frame:
+            raise SceneError(f"cannot intervene on body {body_id} at frame {from_frame}: the world is already at "
+                             f"frame {self.frame}")
+        it, r = self.state.ints, self.state.real
+        running = (it[_MODE, selected, column] == BodyMode.CONTROLLED) & (it[_START, selected, column] < self.frame)
+        if running.any() and from_frame != self.frame:
+            raise SceneError(f"body {body_id} is already simulated; a new action applies from the current frame "
+                             f"{self.frame}, not {from_frame}")
+        if not running.all():
+            track = self.recording.track(body_id)
+            if not track.first_frame < from_frame < track.last_frame or from_frame > self.recorded.last_frame:
+                raise SceneError(
+                    f"body {body_id} cannot be simulated from frame {from_frame}: a simulation starts where the "
+                    f"recorded acceleration exists, frames {track.first_frame + 1}..{track.last_frame - 1} of "
+                    f"its life {track.first_frame}..{track.last_frame}"
+                    + (f" within the world's data (to frame {self.recorded.last_frame})"
+                       if from_frame > self.recorded.last_frame else ""))
+        starting = selected[~running]
+        it[_MODE, selected, column] = BodyMode.CONTROLLED
+        it[_START, starting, column] = from_frame
+        r[_FVG, selected, column] = speed_frame
+        it[_LG, selected, column] = lane_goal
+        r[_FLG, selected, column] = lane_frame
+        r[_VG, selected, column] = speed
+        r[_TMIN, selected, column] = self.config.causing_min_torque if causing else self.config.min_torque
+        self._reset_outcome(selected, column, from_frame)
+
+    def reset_outcome(self, body_ids: Sequence[int] | None = None) -> None:
+        """Restart the outcome accumulators of the given bodies (default all) at the current frame."""
+        columns = range(self.num_bodies) if body_ids is None else [self.column(i) for i in body_ids]
+        for column in columns:
+            self._reset_outcome(np.arange(self.batch_size), column, self.frame)
+
+    def _reset_outcome(self, selected: np.ndarray, column: int, start: int) -> None:
+        it, r = self.state.ints, self.state.real
+        it[_OSTART, selected, column] = start
+        it[_CUMLT, selected, column] = it[_LASTLT, selected, column] if start == self.frame else 0
+        r[_MAXEF, selected, column] = 0.0
+
+    def _worlds(self, worlds) -> np.ndarray:
+        index = np.arange(self.batch_size)
+        if worlds is None:
+            return index
+        try:
+            chosen = np.atleast_1d(index[worlds])
+        except (IndexError, TypeError, ValueError):
+            raise ConfigError(f"worlds {worlds!r} do not select among the {self.batch_size} worlds") from None
+        if len(np.unique(chosen)) != len(chosen):
+            raise ConfigError(f"worlds {worlds!r} select a world twice")
+        return chosen
+
+    # ------------------------------------------------------------------------------------------- batching
+
+    def clone(self, n: int = 1) -> World:
+        """n independent copies of every world: B → B·n (world b becomes worlds b·n .. b·n + n − 1). The state is
+        copied; recording, map, constants, recorded states and config are shared. Clones never affect the
+        original, nor each other."""
+        n = _integer(n, "clone count")
+        if n < 1:
+            raise ConfigError(f"clone count must be >= 1, got {n}")
+        return self._with_state(self.state.repeat(n))
+
+    def select(self, worlds) -> World:
+        """A World of the chosen worlds only (state copied)."""
+        return self._with_state(self.state.take(self._worlds(worlds)))
+
+    def _with_state(self, state: WorldState) -> World:
+        world = World.__new__(World)
+        world.__dict__.update(self.__dict__)
+        world.state = state
+        return world
+
+    # ------------------------------------------------------------------------------------------- stepping
+
+    def rollout(self, frames: int, body_ids: Sequence[int] | None = None) -> Outcome:
+        """Advance ``frames`` steps and return the outcome at the new frame (of ``body_ids``, default all)."""
+        frames = _integer(frames, "frames")
+        if frames < 0:
+            raise ConfigError(f"frames must be >= 0, got {frames}")
+        for _ in range(frames):
+            self.step()
+        return self.outcome(body_ids)
+
+    def step(self) -> None:
+        """Advance every world and body one frame (module docstring)."""
+        s = self.state
+        r, it = s.real, s.ints
+        frame = s.frame
+        following = frame + 1
+        simulated = (it[_MODE] == BodyMode.CONTROLLED) & (it[_START] <= frame)
+        with np.errstate(all="ignore"):
+            if simulated.any():
+                self._simulate(simulated, frame)
+            self._load_recorded(~simulated, following)
+            s.frame = following
+            self._update_environment(simulated)
+            self._accumulate(following)
+
+    def _simulate(self, simulated: np.ndarray, frame: int) -> None:
+        """State at frame + 1 of the simulated bodies (written only where ``simulated``)."""
+        r, it = self.state.real, self.state.ints
+        p = self.params
+        cos_h, sin_h = r[_COS], r[_SIN]
+        vx, vy, px, py = r[_VX], r[_VY], r[_PX], r[_PY]
+        u = vx * cos_h + vy * sin_h
+        torque = motor_torque(r[_VG], r[_FVG], frame, self.frame_ms, u, cos_h * r[_FX] + sin_h * r[_FY],
+                              p.mass, p.wheel_radius, r[_TMIN], self.config.max_torque)
+        lane_goal = it[_LG]
+        steer, phi = steering_angle(px, py, vx, vy, r[_FLG], frame, self.frame_ms,
+                                    lambda x, y: self.lane_index.map_point(x, y, lane_goal))
+        cos_s, sin_s = self.trig.cos_sin(steer)
+        tyre_x, tyre_y, tyre_tau = fwd_car_forces(cos_h, sin_h, vx, vy, r[_W], torque, steer, cos_s, sin_s,
+                                                  p.axle, p.wheel_radius, p.cornering, p.max_slip)
+        ax, ay, alpha = accelerations(r[_FX], r[_FY], r[_TAU], tyre_x, tyre_y, tyre_tau, p.mass, p.inertia)
+        first = simulated & (it[_START] == frame)
+        if first.any():
+            row = self.recorded.row(frame)
+            values = self.recorded.values
+            ax = np.where(first, values[6, row], ax)
+            ay = np.where(first, values[7, row], ay)
+            alpha = np.where(first, values[8, row], alpha)
+            torque = np.where(first, np.nan, torque)
+            steer = np.where(first, np.nan, steer)
+        new = integrate(px, py, vx, vy, r[_TH], r[_W], ax, ay, alpha, self.dt)
+        for k, value in zip((_PX, _PY, _VX, _VY, _TH, _W, _AX, _AY, _AL, _TQ, _ST, _PHI),
+                            (*new, ax, ay, alpha, torque, steer, phi)):
+            np.copyto(r[k], value, where=simulated)
+
+    def _load_recorded(self, following_log: np.ndarray, frame: int) -> None:
+        """Bodies of ``following_log`` take their recorded state at ``frame`` (zeros and absent outside it)."""
+        r, it = self.state.real, self.state.ints
+        row = self.recorded.row(frame)
+        if row is None:
+            values = np.zeros((self.recorded.values.shape[0], self.num_bodies))
+            present = np.zeros(self.num_bodies, dtype=bool)
+            accel_row = None
+        else:
+            values = self.recorded.values[:, row]
+            present = self.recorded.present[row]
+            accel_row = row
+        for k, field in zip(_FROM_RECORD, values[:6]):
+            np.copyto(r[k], field, where=following_log)
+        if accel_row is not None:
+            # the recorded accelerations at ``frame`` are what the log applies from there (reporting only)
+            for k, field in zip((_AX, _AY, _AL), values[6:9]):
+                np.copyto(r[k], field, where=following_log)
+        for k in (_TQ, _ST, _PHI):
+            np.copyto(r[k], np.nan, where=following_log)
+        np.copyto(it[_PRESENT], present.astype(np.int64), where=following_log)
+
+    def _update_environment(self, simulated: np.ndarray) -> None:
+        """Heading cos/sin, presence, environment force/torque and headway at the current frame."""
+        r, it = self.state.real, self.state.ints
+        cos_h, sin_h = self.trig.cos_sin(r[_TH])
+        r[_COS], r[_SIN] = cos_h, sin_h
+        it[_PRESENT] |= simulated
+        present = it[_PRESENT] == 1
+        row = self.recorded.row(self.frame)
+        known = simulated | (self.recorded.velocity_valid[row] if row is not None else False)
+        fx, fy, tau, headway = environment(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known,
+                                           self.geometry, self.dt, self.config.exact_contact,
+                                           self.config.contact_model)
+        r[_FX], r[_FY], r[_TAU], r[_DH] = fx, fy, tau, headway
+
+    def _accumulate(self, frame: int) -> None:
+        """Lane transitions and max |F_env| at ``frame`` (the new current frame)."""
+        s = self.state
+        r, it = s.real, s.ints
+        now = self.lane_index.contains(r[_PX], r[_PY]) & (it[_PRESENT] == 1)
+        transition = self.lane_index.transitions(s.lanes.transpose(2, 0, 1), now)
+        s.lanes = now.transpose(1, 2, 0)              # (B, N, L) view of the lane-major array: no copy
+        it[_LASTLT] = transition
+        it[_CUMLT] += np.where(frame >= it[_OSTART], transition, 0)
+        force = np.hypot(r[_FX], r[_FY])
+        r[_MAXEF] = np.where(frame > it[_OSTART], np.maximum(r[_MAXEF], force), r[_MAXEF])
+
+    # ------------------------------------------------------------------------------------------- outcomes
+
+    def outcome(self, body_ids: Sequence[int] | None = None) -> Outcome:
+        """The outcome of every body's action in force at the current frame (spec §5.2); see ``Outcome``."""
+        columns = np.arange(self.num_bodies) if body_ids is None else np.array(
+            [self.column(i) for i in body_ids], dtype=np.int64)
+        s = self.state
+        r, it = s.real[:, :, columns], s.ints[:, :, columns]
+        present = it[_PRESENT] == 1
+        u = np.where(present, r[_VX] * r[_COS] + r[_VY] * r[_SIN], np.nan)
+        goal = it[_LG]
+        in_goal = np.take_along_axis(s.lanes[:, columns], np.maximum(goal, 0)[..., None], axis=-1)[..., 0] \
+            if s.lanes.shape[-1] else np.zeros_like(present)
+        lane_ok = np.where(goal >= 0, in_goal, True)
+        with np.errstate(invalid="ignore"):
+            done = present & lane_ok & (np.abs(u - r[_VG]) <= SPEED_DONE_TOLERANCE)
+        return Outcome(lane_transitions=it[_CUMLT].copy(), final_speed=u, dist_headway=r[_DH].copy(),
+                       max_env_force=r[_MAXEF].copy(), action_done=done, present=present,
+                       body_ids=self.body_ids[columns], frame=self.frame)
+
+
+def _integer(value, name: str) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (float, np.floating)) and float(value).is_integer():
+            return int(value)
+        raise ConfigError(f"{name} must be an integer, got {value!r}")
+    return int(value)
+
+
+def _per_world(value, count: int, name: str, kind) -> np.ndarray:
+    """``value`` as a (count,) array of floats (kind float) or integers (kind int); ConfigError otherwise."""
+    array = np.asarray(value)
+    if array.ndim == 0:
+        array = np.full(count, array.item())
+    if array.shape != (count,):
+        raise ConfigError(f"{name} must be a scalar or an array of {count} values (one per selected world), "
+                          f"got shape {array.shape}")
+    if kind is float:
+        try:
+            return array.astype(np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name} must be numbers, got {value!r}") from None
+    if array.dtype.kind == "f":
+        bad = ~np.isfinite(array) | (array != np.round(array))
+        if bad.any():
+            raise ConfigError(f"{name} must be integers, got {array[bad][0]}")
+    elif array.dtype.kind not in "iu":
+        raise ConfigError(f"{name} must be integers, got {value!r}")
+    return array.astype(np.int64)
