@@ -17,11 +17,14 @@ import numpy as np
 
 class BodyMode(IntEnum):
     """How a body moves: ABSENT (not in the world at this frame), RECORDED (follows its log), CONTROLLED
-    (controller + dynamics, from its simulation start frame on)."""
+    (controller + dynamics, from its simulation start frame on), REMOVED (taken out of the world for good by
+    ``World.remove``: never present again, whatever its log says — e.g. an environment agent that crashed or
+    left the road)."""
 
     ABSENT = 0
     RECORDED = 1
     CONTROLLED = 2
+    REMOVED = 3
 
 
 #: Float fields (first axis of ``WorldState.real``).
@@ -45,7 +48,7 @@ REAL_FIELDS = (
 )
 #: Integer fields (first axis of ``WorldState.ints``).
 INT_FIELDS = (
-    "mode",                  # BodyMode: RECORDED or CONTROLLED (ABSENT is derived from presence)
+    "mode",                  # BodyMode: RECORDED, CONTROLLED or REMOVED (ABSENT is derived from presence)
     "sim_start",             # frame from which a CONTROLLED body is simulated
     "lane_goal",             # lane *index* of L_g in the World's LaneIndex; −1 none
     "outcome_start",         # t0 of the outcome accumulators (frame)

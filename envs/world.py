@@ -33,7 +33,7 @@ import numpy as np
 from simcars.replay import ConfigError, Recording, SceneError
 
 from .contacts import CONTACT_MODELS
-from .controller import MAX_TORQUE, motor_torque, steering_angle
+from .controller import MAX_STEER, MAX_TORQUE, motor_torque, steering_angle
 from .dynamics import accelerations, fwd_car_forces, integrate
 from .environment import BodyGeometry, environment
 from .lanes import LaneIndex
@@ -331,6 +331,8 @@ class World:
             raise SceneError(f"cannot intervene on body {body_id} at frame {from_frame}: the world is already at "
                              f"frame {self.frame}")
         it, r = self.state.ints, self.state.real
+        if np.any(it[_MODE, selected, column] == BodyMode.REMOVED):
+            raise SceneError(f"body {body_id} was removed from the world; it cannot be controlled again")
         running = (it[_MODE, selected, column] == BodyMode.CONTROLLED) & (it[_START, selected, column] < self.frame)
         if running.any() and from_frame != self.frame:
             raise SceneError(f"body {body_id} is already simulated; a new action applies from the current frame "
@@ -354,11 +356,116 @@ class World:
         r[_TMIN, selected, column] = self.config.causing_min_torque if causing else self.config.min_torque
         self._reset_outcome(selected, column, from_frame)
 
+    def do_many(self, body_ids: Sequence[int], action: Action, from_frames) -> None:
+        """``do`` for K bodies at once, in every world: body ``body_ids[k]`` gets the k-th value of each field of
+        ``action`` (arrays shaped (K,); ``lane=None``: no lane goal for any) from frame ``from_frames[k]`` (an
+        integer or (K,) integers). The rules and errors are those of ``do`` (``causing=False``), checked for every
+        body before any is changed; vectorised, for environments that act on many bodies each decision step."""
+        known = self._column
+        columns = np.array([known[i] if i in known else self.column(i) for i in body_ids], dtype=np.int64)
+        count = len(columns)
+        if count == 0:
+            return
+        if len(np.unique(columns)) != count:
+            raise ConfigError(f"body ids must be distinct, got {list(body_ids)}")
+        speed = _per_world(action.speed, count, "speed goal", float)
+        if not np.all(np.isfinite(speed) & (speed >= 0)):
+            k = int(np.argmin(np.isfinite(speed) & (speed >= 0)))
+            raise ConfigError(f"speed goal of body {body_ids[k]} must be a finite speed >= 0 m/s, got {speed[k]}")
+        speed_frame = _per_world(action.speed_frame, count, "speed goal frame", float)
+        lane_frame = speed_frame if action.lane_frame is None else _per_world(action.lane_frame, count,
+                                                                              "lane goal frame", float)
+        for name, value in (("speed goal frame", speed_frame), ("lane goal frame", lane_frame)):
+            if not np.all(np.isfinite(value)):
+                k = int(np.argmin(np.isfinite(value)))
+                raise ConfigError(f"{name} of body {body_ids[k]} must be a finite frame index, got {value[k]}")
+        if action.lane is None:
+            lane_goal = np.full(count, -1, dtype=np.int64)
+        else:
+            lane_ids = _per_world(action.lane, count, "lane goal", int)
+            lane_goal = self._lane_indices(lane_ids)
+            if np.any(lane_goal < 0):
+                k = int(np.argmin(lane_goal >= 0))
+                raise ConfigError(f"lane goal {lane_ids[k]} of body {body_ids[k]} is not a lane of the map; lanes "
+                                  f"are {sorted(int(i) for i in self.lane_index.ids)}")
+        starts = np.broadcast_to(np.asarray(from_frames), (count,))
+        if starts.dtype.kind not in "iu":
+            starts = np.array([_integer(f, "from_frame") for f in starts], dtype=np.int64)
+        starts = starts.astype(np.int64)
+        it, r = self.state.ints, self.state.real
+        mode = it[_MODE][:, columns]
+        if np.any(starts < self.frame):
+            k = int(np.argmax(starts < self.frame))
+            raise SceneError(f"cannot intervene on body {body_ids[k]} at frame {starts[k]}: the world is "
+                             f"already at frame {self.frame}")
+        if np.any(mode == BodyMode.REMOVED):
+            k = int(np.nonzero((mode == BodyMode.REMOVED).any(axis=0))[0][0])
+            raise SceneError(f"body {body_ids[k]} was removed from the world; it cannot be controlled again")
+        running = (mode == BodyMode.CONTROLLED) & (it[_START][:, columns] < self.frame)        # (B, K)
+        late = running.any(axis=0) & (starts != self.frame)
+        if late.any():
+            k = int(np.nonzero(late)[0][0])
+            raise SceneError(f"body {body_ids[k]} is already simulated; a new action applies from the current frame "
+                             f"{self.frame}, not {starts[k]}")
+        starting = ~running.all(axis=0)
+        if starting.any():
+            first, last = self._lives()[columns].T
+            bad = starting & ((starts <= first) | (starts >= last) | (starts > self.recorded.last_frame))
+            if bad.any():
+                k = int(np.nonzero(bad)[0][0])
+                raise SceneError(f"body {body_ids[k]} cannot be simulated from frame {starts[k]}: a simulation "
+                                 f"starts where the recorded acceleration exists, frames {first[k] + 1}.."
+                                 f"{last[k] - 1} of its life {first[k]}..{last[k]} (and within the world's data, to "
+                                 f"frame {self.recorded.last_frame})")
+        it[_MODE][:, columns] = BodyMode.CONTROLLED
+        it[_START][:, columns] = np.where(running, it[_START][:, columns], starts)
+        r[_FVG][:, columns] = speed_frame
+        it[_LG][:, columns] = lane_goal
+        r[_FLG][:, columns] = lane_frame
+        r[_VG][:, columns] = speed
+        r[_TMIN][:, columns] = self.config.min_torque
+        it[_OSTART][:, columns] = starts
+        it[_CUMLT][:, columns] = np.where(starts == self.frame, it[_LASTLT][:, columns], 0)
+        r[_MAXEF][:, columns] = 0.0
+
+    def _lane_indices(self, lane_ids: np.ndarray) -> np.ndarray:
+        """Lane indices of lane ids (−1 for ids the map does not have), vectorised."""
+        ids = self.lane_index.ids
+        if len(ids) == 0:
+            return np.full(len(lane_ids), -1, dtype=np.int64)
+        order = np.argsort(ids, kind="stable")
+        position = np.minimum(np.searchsorted(ids[order], lane_ids), len(ids) - 1)
+        found = ids[order][position] == lane_ids
+        return np.where(found, order[position], -1).astype(np.int64)
+
+    def _lives(self) -> np.ndarray:
+        """(N, 2) first and last recorded frame of every body (cached)."""
+        lives = self.__dict__.get("_life_frames")
+        if lives is None:
+            lives = np.array([[self.recording.tracks[int(i)].first_frame, self.recording.tracks[int(i)].last_frame]
+                              for i in self.body_ids], dtype=np.int64).reshape(-1, 2)
+            self.__dict__["_life_frames"] = lives
+        return lives
+
+    def remove(self, body_id: int, *, worlds=None) -> None:
+        """Take body ``body_id`` out of the given worlds (default all) for good, from the current frame on: it is
+        absent from now (no presence, no contacts, no headway partner) and never follows its log or a controller
+        again (mode REMOVED). For bodies that crashed or left the road in an environment."""
+        column = self.column(body_id)
+        selected = self._worlds(worlds)
+        it = self.state.ints
+        it[_MODE, selected, column] = BodyMode.REMOVED
+        it[_PRESENT, selected, column] = 0
+        self.state.lanes[selected, column] = False
+
     def reset_outcome(self, body_ids: Sequence[int] | None = None) -> None:
         """Restart the outcome accumulators of the given bodies (default all) at the current frame."""
-        columns = range(self.num_bodies) if body_ids is None else [self.column(i) for i in body_ids]
-        for column in columns:
-            self._reset_outcome(np.arange(self.batch_size), column, self.frame)
+        columns = np.arange(self.num_bodies) if body_ids is None else np.array(
+            [self.column(i) for i in body_ids], dtype=np.int64)
+        it, r = self.state.ints, self.state.real
+        it[_OSTART][:, columns] = self.frame
+        it[_CUMLT][:, columns] = it[_LASTLT][:, columns]
+        r[_MAXEF][:, columns] = 0.0
 
     def _reset_outcome(self, selected: np.ndarray, column: int, start: int) -> None:
         it, r = self.state.ints, self.state.real
@@ -389,6 +496,29 @@ class World:
             raise ConfigError(f"clone count must be >= 1, got {n}")
         return self._with_state(self.state.repeat(n))
 
+    def subset(self, body_ids: Sequence[int]) -> World:
+        """A World of only the given bodies (in the given order), every world, with their current state (copied)
+        and their constants and recorded states (sliced). Bodies left out no longer exist for the subset: no
+        contacts with them, no headway to them — for cheap local rollouts (e.g. planning one vehicle among its
+        neighbours). The recorded states keep the frames from the current frame − 1 on (all that stepping on
+        needs)."""
+        columns = np.array([self.column(i) for i in body_ids], dtype=np.int64)
+        if len(columns) == 0 or len(np.unique(columns)) != len(columns):
+            raise ConfigError(f"a subset needs distinct body ids, got {list(body_ids)}")
+        p, rec = self.params, self.recorded
+        params = BodyParams(**{name: getattr(p, name)[columns] for name in p.__dataclass_fields__})
+        start = min(max(self.frame - 1 - rec.first_frame, 0), rec.frames - 1)
+        masks = [getattr(rec, name)[start:, columns] for name in ("present", "velocity_valid", "accel_valid")]
+        values = rec.values[:, start:, columns]
+        for array in (values, *masks):
+            array.setflags(write=False)
+        recorded = RecordedStates(rec.first_frame + start, values, *masks)
+        s = self.state
+        state = WorldState(s.frame, s.real[:, :, columns], s.ints[:, :, columns], s.lanes[:, columns])
+        ids = self.body_ids[columns]
+        ids.setflags(write=False)
+        return World(self.recording, ids, params, recorded, self.lane_index, self.config, state)
+
     def select(self, worlds) -> World:
         """A World of the chosen worlds only (state copied)."""
         return self._with_state(self.state.take(self._worlds(worlds)))
@@ -410,22 +540,36 @@ class World:
             self.step()
         return self.outcome(body_ids)
 
-    def step(self) -> None:
-        """Advance every world and body one frame (module docstring)."""
+    def step(self, torque: np.ndarray | None = None, steer: np.ndarray | None = None) -> None:
+        """Advance every world and body one frame (module docstring).
+
+        ``torque`` (N·m) and ``steer`` (rad), optional arrays broadcastable to (B, N), are direct controls: where
+        finite they replace the controller's motor torque / steering angle of the simulated bodies in this step
+        (clamped like the controller's: torque to [min_torque, max_torque] of the body, steer to ±0.616 rad);
+        NaN leaves the controller in charge. They act on the controls T, δ of spec §4 (an intervention below the
+        action), e.g. for the environments' ``continuous`` action type; a body's first simulated step still uses
+        its recorded accelerations (spec §2.7).
+        """
         s = self.state
         r, it = s.real, s.ints
         frame = s.frame
         following = frame + 1
-        simulated = (it[_MODE] == BodyMode.CONTROLLED) & (it[_START] <= frame)
+        mode = it[_MODE]
+        simulated = (mode == BodyMode.CONTROLLED) & (it[_START] <= frame)
+        removed = mode == BodyMode.REMOVED
         with np.errstate(all="ignore"):
             if simulated.any():
-                self._simulate(simulated, frame)
-            self._load_recorded(~simulated, following)
+                self._simulate(simulated, frame, torque, steer)
+            if removed.any():
+                self._load_recorded(~simulated & ~removed, following)
+                it[_PRESENT][removed] = 0
+            else:
+                self._load_recorded(~simulated, following)
             s.frame = following
             self._update_environment(simulated)
             self._accumulate(following)
 
-    def _simulate(self, simulated: np.ndarray, frame: int) -> None:
+    def _simulate(self, simulated: np.ndarray, frame: int, torque_override=None, steer_override=None) -> None:
         """State at frame + 1 of the simulated bodies (written only where ``simulated``)."""
         r, it = self.state.real, self.state.ints
         p = self.params
@@ -437,6 +581,13 @@ class World:
         lane_goal = it[_LG]
         steer, phi = steering_angle(px, py, vx, vy, r[_FLG], frame, self.frame_ms,
                                     lambda x, y: self.lane_index.map_point(x, y, lane_goal))
+        if torque_override is not None:
+            direct = np.broadcast_to(np.asarray(torque_override, dtype=np.float64), torque.shape)
+            clamped = np.minimum(np.maximum(direct, r[_TMIN]), self.config.max_torque)
+            torque = np.where(np.isfinite(direct), clamped, torque)
+        if steer_override is not None:
+            direct = np.broadcast_to(np.asarray(steer_override, dtype=np.float64), steer.shape)
+            steer = np.where(np.isfinite(direct), np.clip(direct, -MAX_STEER, MAX_STEER), steer)
         cos_s, sin_s = self.trig.cos_sin(steer)
         tyre_x, tyre_y, tyre_tau = fwd_car_forces(cos_h, sin_h, vx, vy, r[_W], torque, steer, cos_s, sin_s,
                                                   p.axle, p.wheel_radius, p.cornering, p.max_slip)

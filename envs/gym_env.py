@@ -1,0 +1,145 @@
+"""The Gymnasium environment ``SimCARS-{highD,inD,exiD}-v0``: one ego vehicle of a recording, the other vehicles
+in a background mode.
+
+``gym.make("SimCARS-highD-v0", **options)`` (every option: ``default_config("gym")``; unknown or bad ones raise
+ConfigError). Each ``reset`` picks the ego — option ``ego_id``, ``reset(options={"ego_id": id})``, or a vehicle
+drawn with the reset seed among the recording's eligible vehicles (vehicles whose log lets a simulation start
+before the episode's last decision) — and plays the window from the ego's first recorded frame for ``duration``
+seconds (to the recording's end at most): the ego enters there in its recorded state and is then driven by the
+actions (it goes on after its log ends). The episode terminates when the ego crashes or leaves the road and
+truncates at the window's end. Internally each episode is a one-agent ``SimCARSParallelEnv`` (same actions,
+observations, rewards, backgrounds, ``infos``).
+
+``clone()`` / ``restore(snapshot)`` save and restore the episode (World state + bookkeeping).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from simcars.replay import ConfigError
+
+from .actions import action_type
+from .env_config import make_config
+from .env_data import EpisodeFrames, is_vehicle, resolve_recording
+from .observations import observation_type
+from .pettingzoo_env import EnvSnapshot, SimCARSParallelEnv
+
+__all__ = ["SimCARSEnv"]
+
+
+class SimCARSEnv(gym.Env):
+    """See the module docstring."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
+
+    def __init__(self, render_mode: str | None = None, **options):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
+                              f"{render_mode!r}")
+        self.config = make_config(options, "gym")
+        self.render_mode = render_mode
+        self.recording = resolve_recording(self.config.dataset, self.config.data_dir, self.config.recording)
+        rate = self.recording.meta.frame_rate
+        self._step = self.config.decision_frames(rate)
+        self._length = max(int(round(self.config.duration * rate)), self._step)
+        self.metadata = {**type(self).metadata, "render_fps": rate / self._step}
+        self.eligible = tuple(i for i, t in self.recording.tracks.items() if self._can_be_ego(t))
+        if not self.eligible:
+            raise ConfigError(f"recording {self.recording.meta.recording_id} has no vehicle that can be an ego")
+        if self.config.ego_id is not None:
+            self._check_ego(self.config.ego_id)
+        self.action_space = action_type(self.config.action_type, self.config.speed_goals,
+                                        self.config.goal_space).space()
+        self.observation_space = observation_type(self.config.observation_type, self.config.neighbours,
+                                                  self.config.observation_range).space()
+        self.episode: SimCARSParallelEnv | None = None
+        self.ego_id: int | None = None
+        self._agent: str | None = None
+
+    def _frames(self, track) -> EpisodeFrames:
+        last_rec = self.recording.frame_range[1]
+        first = track.first_frame
+        return EpisodeFrames(first, min(last_rec, first + self._length), self._step)
+
+    def _can_be_ego(self, track) -> bool:
+        if not is_vehicle(track) or track.last_frame - track.first_frame < 2:
+            return False
+        frames = self._frames(track)
+        return frames.steps >= 1 and frames.first < track.last_frame
+
+    def _check_ego(self, ego_id) -> int:
+        if isinstance(ego_id, bool) or not isinstance(ego_id, (int, np.integer)):
+            raise ConfigError(f"ego_id must be a track id, got {ego_id!r}")
+        if int(ego_id) not in self.eligible:
+            reason = "has no such track" if int(ego_id) not in self.recording.tracks else \
+                "cannot be an ego (not a vehicle, or its log is too short for one decision step)"
+            raise ConfigError(f"ego_id {ego_id}: recording {self.recording.meta.recording_id} {reason}")
+        return int(ego_id)
+
+    # ------------------------------------------------------------------------------------------------ API
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"ego_id"})
+        if unknown:
+            raise ConfigError(f"unknown reset option(s) {unknown}; the only reset option is 'ego_id'")
+        if options.get("ego_id") is not None:
+            ego = self._check_ego(options["ego_id"])
+        elif self.config.ego_id is not None:
+            ego = self.config.ego_id
+        else:
+            ego = int(self.eligible[int(self.np_random.integers(len(self.eligible)))])
+        self.ego_id = ego
+        frames = self._frames(self.recording.tracks[ego])
+        renderer = self.episode._renderer if self.episode is not None else None
+        self.episode = SimCARSParallelEnv._from_parts(self.config, self.recording, frames, (ego,), self.render_mode)
+        self.episode._renderer = renderer
+        self._agent = self.episode.possible_agents[0]
+        observations, infos = self.episode.reset(seed=seed)
+        return observations[self._agent], infos[self._agent]
+
+    def step(self, action):
+        if self.episode is None:
+            raise ConfigError("call reset() before step()")
+        observations, rewards, terminations, truncations, infos = self.episode.step({self._agent: action})
+        agent = self._agent
+        return (observations[agent], rewards[agent], terminations[agent], truncations[agent], infos[agent])
+
+    def render(self):
+        if self.episode is None:
+            return None
+        return self.episode.render()
+
+    def close(self) -> None:
+        if self.episode is not None:
+            self.episode.close()
+
+    # ------------------------------------------------------------------------------------------------ extras
+
+    def keep_action(self):
+        """The goal action keeping the ego's lane with the speed goal nearest its current speed."""
+        return self.episode.keep_action(self._agent)
+
+    def clone(self) -> tuple[SimCARSParallelEnv, EnvSnapshot]:
+        """Save the episode (the World state and bookkeeping); ``restore`` returns to it."""
+        if self.episode is None:
+            raise ConfigError("call reset() before clone()")
+        return (self.episode, self.episode.clone())
+
+    def restore(self, snapshot) -> None:
+        """Return to a state saved by ``clone`` (of this or an earlier episode of this environment)."""
+        episode, saved = snapshot
+        self.episode = episode
+        self.ego_id = int(episode.agent_ids[0])
+        self._agent = episode.possible_agents[0]
+        episode.restore(saved)
+
+    @property
+    def world(self):
+        """The current episode's World."""
+        return None if self.episode is None else self.episode.world

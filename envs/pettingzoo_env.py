@@ -1,0 +1,532 @@
+"""The PettingZoo environment: ``parallel_env(...)`` → ``SimCARSParallelEnv``, a ParallelEnv over a window of a
+recording whose agents are the recorded vehicles.
+
+Episode. The window ``first..last`` (option ``window``, or ``duration`` s from the recording's first frame; a
+convoy scene's common window for ``agents="scene"``) is cut into decision steps of ``decision_interval`` (k frames);
+one ``step()`` advances the World k frames. Agents ``vehicle_<trackId>`` are the vehicles chosen by ``agents``
+("all", "scene", or track ids); ``possible_agents`` are those that enter before the episode's last decision, so it
+is bounded by the window. An agent enters at the first decision frame at or after its first recorded frame, in its
+recorded state. It leaves:
+
+* ``agent_mode="replay"`` (agents follow their logs, actions are accepted and ignored): truncated at the first
+  decision frame at or after its log's last frame, with the observation, reward and infos of that last recorded
+  frame;
+* ``agent_mode="controlled"`` (default; agents drive by their actions, ``actions``): terminated when it crashes
+  (|F_env| > ``crash_force`` within the interval) or leaves the road (centre on no lane, ``terminate_off_road``),
+  and is then removed from the World (``World.remove``). A controlled agent is simulated from its entry (from the
+  frame after its first recorded frame when it enters there: a simulation starts where the recorded acceleration
+  exists, spec §2.7) and goes on after its log ends.
+
+Every live agent is truncated at the episode's last decision frame. ``infos[agent]`` holds ``metrics`` (r0..r4 of
+the interval, ``rewards``), ``outcome`` (lane transitions, final speed m/s, headway m, max |F_env| N), ``track_id``,
+``frame`` and, when it leaves, ``end`` ("crash", "off_road", "log_end", "episode_end"); no wall-clock timings.
+Terminations and truncations are Python bools; rewards Python floats. The other bodies move by the ``background``
+mode (``background``). Everything is deterministic (no randomness in stepping).
+
+``env.clone()`` → ``EnvSnapshot`` / ``env.restore(snapshot)``: the World state (three arrays) and the episode's
+bookkeeping (a few (A,) arrays), for planning agents (MCTS etc.); a snapshot can be restored many times.
+
+The World that steps is the *active* World (``env.world``): the window's bodies that exist at the current frame or
+start within the next ``REBASE_STEPS`` + 1 decisions, plus every simulated body; it is rebuilt every
+``REBASE_STEPS`` decisions (``World.subset`` of the window's World, state carried over), so a step costs the
+bodies on the road (≈ 55 on the built-in highD recording), not every body of the window (≈ 100 in 20 s).
+
+Reset ``options`` are accepted and ignored (the episode is fixed at construction; PettingZoo's API test passes
+arbitrary options).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pettingzoo import ParallelEnv
+
+from simcars.replay import ConfigError
+
+from .actions import KEEP, ContinuousAction, GoalAction, action_type, update_lane_goals
+from .background import make_background
+from .env_config import EnvConfig, make_config
+from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
+from .observations import GlobalState, observation_type
+from .planner import METRICS
+from .rewards import ProfileTable, interval_rewards
+from .state import INT, REAL, Action, BodyMode, Outcome, WorldState
+from .world import World, WorldConfig
+
+__all__ = ["EnvSnapshot", "SimCARSParallelEnv", "parallel_env"]
+
+logger = logging.getLogger(__name__)
+
+_PX, _PY, _VX, _VY, _COS, _SIN = (REAL[k] for k in ("px", "py", "vx", "vy", "cos_h", "sin_h"))
+_CUMLT, _PRESENT, _MODE = INT["lane_transitions"], INT["present"], INT["mode"]
+PENDING, LIVE, DONE = 0, 1, 2
+#: Every REBASE_STEPS decisions the active World is rebuilt with the bodies that exist then or soon (``_rebase``).
+REBASE_STEPS = 10
+
+
+def parallel_env(dataset: str = "highd", data_dir=None, recording=None, window=None, agents="all", *,
+                 render_mode: str | None = None, **options) -> SimCARSParallelEnv:
+    """A PettingZoo ParallelEnv over a recording window (module docstring; every option: ``default_config``)."""
+    return SimCARSParallelEnv(render_mode=render_mode, dataset=dataset, data_dir=data_dir, recording=recording,
+                              window=window, agents=agents, **options)
+
+
+@dataclass(frozen=True, eq=False)
+class EnvSnapshot:
+    """A saved episode state (``SimCARSParallelEnv.clone``): the active World (shared constants) with a copy of
+    its state, which window bodies it holds, and the episode's bookkeeping."""
+
+    world: World
+    state: WorldState
+    active: np.ndarray
+    gone: np.ndarray
+    arrays: dict[str, np.ndarray]
+    agents: tuple[str, ...]
+
+
+class SimCARSParallelEnv(ParallelEnv):
+    """See the module docstring. Build with ``parallel_env(...)``."""
+
+    metadata = {"name": "simcars_parallel_v0", "render_modes": ["human", "rgb_array"], "render_fps": 5,
+                "is_parallelizable": True}
+
+    def __init__(self, render_mode: str | None = None, **options):
+        config = make_config(options, "parallel")
+        if config.agents == "scene":
+            if config.recording is not None or config.data_dir is not None:
+                raise ConfigError("agents='scene' reads the scene's trimmed recording (option 'scene'); do not pass "
+                                  "options 'recording' or 'data_dir' with it")
+            recording, ids = load_scene_agents(config.scene)
+            window = config.window or scene_window(recording, ids)
+        else:
+            if config.scene is not None:
+                raise ConfigError("option 'scene' is used only with agents='scene'")
+            recording = resolve_recording(config.dataset, config.data_dir, config.recording)
+            ids, window = config.agents, config.window
+        step = config.decision_frames(recording.meta.frame_rate)
+        frames = EpisodeFrames.of(recording, window, config.duration, step)
+        agent_ids = agent_candidates(recording, frames, ids, config.agent_mode == "controlled")
+        if not agent_ids:
+            raise ConfigError(f"no vehicle can be an agent in frames {frames.first}..{frames.last} of recording "
+                              f"{recording.meta.recording_id}")
+        self._setup(config, recording, frames, agent_ids, render_mode)
+
+    @classmethod
+    def _from_parts(cls, config: EnvConfig, recording, frames: EpisodeFrames, agent_ids, render_mode=None):
+        """An environment from validated parts (the Gymnasium environment builds one per episode)."""
+        env = cls.__new__(cls)
+        env._setup(config, recording, frames, tuple(agent_ids), render_mode)
+        return env
+
+    def _setup(self, config: EnvConfig, recording, frames: EpisodeFrames, agent_ids, render_mode) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
+                              f"{render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.recording = recording
+        self.frames = frames
+        self.metadata = {**type(self).metadata, "render_fps": recording.meta.frame_rate / frames.step}
+        self.controlled = config.agent_mode == "controlled"
+        world_config = config.world_config or WorldConfig()
+        master = World.from_recording(recording, frames.first, last_frame=frames.last, config=world_config)
+        self._master = master
+        self._master_lives = master._lives()
+        self.world = master
+        ids = np.array(agent_ids, dtype=np.int64)
+        self.agent_ids = ids
+        self.possible_agents = [f"vehicle_{i}" for i in ids]
+        self._row = {name: a for a, name in enumerate(self.possible_agents)}
+        self._agent_master = np.array([master.column(int(i)) for i in ids], dtype=np.int64)
+        self._columns = self._agent_master.copy()
+        self._active = np.arange(master.num_bodies)
+        self._lookahead = (REBASE_STEPS + 1) * frames.step
+        lives = np.array([[recording.tracks[int(i)].first_frame, recording.tracks[int(i)].last_frame] for i in ids],
+                         dtype=np.int64).reshape(-1, 2)
+        self._log_end = lives[:, 1]
+        self._entry = np.array([frames.entry(int(f)) for f in lives[:, 0]], dtype=np.int64)
+        self._sim_start = np.maximum(self._entry, lives[:, 0] + 1)
+        self._actions = action_type(config.action_type, config.speed_goals, config.goal_space)
+        self._observation = observation_type(config.observation_type, config.neighbours, config.observation_range)
+        self._global = GlobalState(master)
+        self.state_space = self._global.space()
+        profiles = config.reward_profiles or {}
+        self._profiles = ProfileTable([profiles.get(int(i), config.reward_profile) for i in ids])
+        self._observation_spaces = {name: self._observation.space() for name in self.possible_agents}
+        self._action_spaces = {name: self._actions.space() for name in self.possible_agents}
+        background = np.setdiff1d(np.arange(master.num_bodies), self._agent_master)
+        self._background = make_background(config.background, master, background, frames, config)
+        self._goal_frames = config.goal_time * recording.meta.frame_rate
+        self._renderer = None
+        self.agents: list[str] = []
+        self._arrays: dict[str, np.ndarray] = {}
+
+    # ------------------------------------------------------------------------------------------------ spaces
+
+    def observation_space(self, agent: str):
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str):
+        return self._action_spaces[agent]
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """Names of the observation entries (``observations``)."""
+        return self._observation.names
+
+    # ------------------------------------------------------------------------------------------------ episode
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._seed = int(seed)
+        if options:
+            logger.debug("reset options %s ignored: the episode is fixed at construction", sorted(options))
+        self._rebase(None)
+        count = len(self.agent_ids)
+        self._arrays = {
+            "status": np.zeros(count, dtype=np.int8),
+            "lane_goal": np.full(count, -1, dtype=np.int64),
+            "speed_goal": np.full(count, np.nan),
+            "torque": np.full(count, np.nan),
+            "steer": np.full(count, np.nan),
+            "lt_base": np.zeros(count, dtype=np.int64),
+        }
+        entering = np.nonzero(self._entry == self.frames.first)[0]
+        self._enter(entering)
+        self._background.at_decision(self.world, self.world.frame, self._columns[self._live_rows()])
+        observations = self._observe(entering)
+        self.agents = [self.possible_agents[a] for a in entering]
+        infos = {self.possible_agents[a]: {"track_id": int(self.agent_ids[a]), "frame": self.world.frame}
+                 for a in entering}
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]):
+        if not self._arrays:
+            raise ConfigError("call reset() before step()")
+        arrays = self._arrays
+        rows = self._live_rows()
+        if len(rows) == 0:
+            return {}, {}, {}, {}, {}
+        frame = self.world.frame
+        if frame > self.frames.first and ((frame - self.frames.first) // self.frames.step) % REBASE_STEPS == 0:
+            self._rebase(self.world)          # at the start of a step: the last step's agents keep their columns
+        world = self.world
+        self._act(rows, actions, frame)
+        overrides = self._overrides(rows) if isinstance(self._actions, ContinuousAction) and self.controlled else None
+        following = frame + self.frames.step
+        capture = self._capture_rows(rows, frame, following)
+        captured: dict[int, tuple] = {}
+        for f in range(frame, following):
+            self._background.before_step(world, f)
+            if overrides is None:
+                world.step()
+            else:
+                world.step(overrides[0], overrides[1])
+            if capture is not None:
+                for a in capture.get(f + 1, ()):
+                    captured[int(a)] = self._snapshot_of(int(a))
+        outcome = self._interval_outcome(rows, captured)
+        rewards, metrics = interval_rewards(outcome, self._profiles, rows)
+        ends = self._ends(rows, outcome, following)
+        for a, end in ends.items():
+            arrays["status"][a] = DONE
+            if end in ("crash", "off_road"):
+                world.remove(int(self.agent_ids[a]))
+        entering = np.nonzero((arrays["status"] == PENDING) & (self._entry == following))[0]
+        self._enter(entering)
+        self._background.at_decision(world, following, self._columns[self._live_rows()])
+        reported = np.concatenate([rows, entering])
+        observations = self._observe(reported, captured)
+        names = self.possible_agents
+        rewards_out = dict(zip((names[a] for a in rows), rewards.tolist()))
+        terminations = {names[a]: ends.get(int(a)) in ("crash", "off_road") for a in rows}
+        truncations = {names[a]: ends.get(int(a)) in ("log_end", "episode_end") for a in rows}
+        infos = self._infos(rows, following, metrics, outcome, captured, ends)
+        for a in entering:
+            name = names[a]
+            rewards_out[name] = 0.0
+            terminations[name] = False
+            truncations[name] = False
+            infos[name] = {"track_id": int(self.agent_ids[a]), "frame": following}
+        self.agents = [names[a] for a in self._live_rows()]
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards_out, terminations, truncations, infos
+
+    # ------------------------------------------------------------------------------------------------ parts
+
+    def _rebase(self, old: World | None) -> None:
+        """Make the active World: the bodies of the window that exist now or start within the look-ahead
+        (``REBASE_STEPS`` + 1 decisions), plus every body still simulated; bodies whose log has ended (and that
+        are not simulated) or that were removed are dropped. The active World is a ``World.subset`` of the
+        window's World (constants and recorded states sliced); kept bodies carry their state over, new ones start
+        from the window's initial state (they are not recorded yet, so they are absent). ``old`` None: reset."""
+        master = self._master
+        if old is None:
+            frame = self.frames.first
+            self._gone = np.zeros(master.num_bodies, dtype=bool)
+        else:
+            frame = old.frame
+            mode = old.state.ints[_MODE, 0]
+            self._gone[self._active[mode == BodyMode.REMOVED]] = True
+            simulated = self._active[mode == BodyMode.CONTROLLED]
+        first, last = self._master_lives.T
+        wanted = (first <= frame + self._lookahead) & (last >= frame) & ~self._gone
+        if old is not None:
+            wanted[simulated] = True
+        active = np.nonzero(wanted)[0]
+        world = master.subset(master.body_ids[active])
+        state = world.state
+        state.frame = frame
+        if old is not None:
+            position = np.full(master.num_bodies, -1, dtype=np.int64)
+            position[self._active] = np.arange(len(self._active))
+            kept = position[active] >= 0
+            source = position[active][kept]
+            target = np.nonzero(kept)[0]
+            state.real[:, :, target] = old.state.real[:, :, source]
+            state.ints[:, :, target] = old.state.ints[:, :, source]
+            state.lanes[:, target] = old.state.lanes[:, source]
+            joined = master.body_ids[active[~kept]]
+        else:
+            joined = master.body_ids[active]
+        self._set_world(world, active)
+        self._background.rebase(world, joined)
+
+    def _set_world(self, world: World, active: np.ndarray) -> None:
+        self.world = world
+        self._active = active
+        column = np.full(self._master.num_bodies, -1, dtype=np.int64)
+        column[active] = np.arange(len(active))
+        self._columns = column[self._agent_master]
+
+    def _live_rows(self) -> np.ndarray:
+        return np.nonzero(self._arrays["status"] == LIVE)[0]
+
+    def _enter(self, rows: np.ndarray) -> None:
+        """Agents ``rows`` enter at the current frame: live, with their initial goal lane."""
+        if len(rows) == 0:
+            return
+        arrays = self._arrays
+        arrays["status"][rows] = LIVE
+        containing = self.world.state.lanes[0, self._columns[rows]]
+        arrays["lane_goal"][rows] = update_lane_goals(arrays["lane_goal"][rows], containing, self.world.lane_index)
+
+    def _act(self, rows: np.ndarray, actions: dict, frame: int) -> None:
+        """Decode the live agents' actions and hand them to the World (``actions``); restart the outcome
+        accumulators of every live agent at ``frame``."""
+        arrays = self._arrays
+        acting, values = [], []
+        for name, value in actions.items():
+            a = self._row.get(name)
+            if a is None:
+                raise ConfigError(f"action for unknown agent {name!r}; agents are named vehicle_<trackId>, e.g. "
+                                  f"{self.possible_agents[0]!r}")
+            if arrays["status"][a] == LIVE:
+                acting.append(a)
+                values.append(value)
+        world = self.world
+        ids = self.agent_ids[rows]
+        if not self.controlled:
+            world.reset_outcome([int(i) for i in ids])
+            arrays["lt_base"][rows] = world.state.ints[_CUMLT, 0, self._columns[rows]]
+            return
+        acting = np.array(acting, dtype=np.int64)
+        change = np.full(len(self.agent_ids), KEEP, dtype=np.int64)
+        real = world.state.real[:, 0]
+        columns = self._columns[rows]
+        speed_now = np.maximum(real[_VX, columns] * real[_COS, columns] + real[_VY, columns] * real[_SIN, columns],
+                               0.0)
+        if isinstance(self._actions, GoalAction):
+            if len(acting):
+                speeds, changes = self._actions.decode(values, [self.possible_agents[a] for a in acting])
+                arrays["speed_goal"][acting] = speeds
+                change[acting] = changes
+            never = np.isnan(arrays["speed_goal"][rows])
+            arrays["speed_goal"][rows[never]] = speed_now[never]
+            speed = arrays["speed_goal"][rows]
+        else:
+            if len(acting):
+                torque, steer = self._actions.decode(values, [self.possible_agents[a] for a in acting])
+                arrays["torque"][acting] = torque
+                arrays["steer"][acting] = steer
+            speed = speed_now
+        containing = world.state.lanes[0, columns]
+        goals = update_lane_goals(arrays["lane_goal"][rows], containing, world.lane_index, change[rows])
+        arrays["lane_goal"][rows] = goals
+        goal_frame = frame + self._goal_frames
+        starts = np.maximum(self._sim_start[rows], frame)
+        has_lane = goals >= 0
+        for mask, lanes in ((has_lane, world.lane_index.ids[np.maximum(goals, 0)]), (~has_lane, None)):
+            if mask.any():
+                count = int(mask.sum())
+                world.do_many([int(i) for i in ids[mask]],
+                              Action(speed[mask], np.full(count, goal_frame), None if lanes is None else lanes[mask],
+                                     np.full(count, goal_frame)), starts[mask])
+        arrays["lt_base"][rows] = world.state.ints[_CUMLT, 0, columns]
+
+    def _overrides(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        torque = np.full(self.world.num_bodies, np.nan)
+        steer = np.full(self.world.num_bodies, np.nan)
+        torque[self._columns[rows]] = self._arrays["torque"][rows]
+        steer[self._columns[rows]] = self._arrays["steer"][rows]
+        return torque, steer
+
+    def _capture_rows(self, rows: np.ndarray, frame: int, following: int):
+        """Replayed agents whose log ends strictly inside (frame, following): frame → rows (None if none)."""
+        if self.controlled:
+            return None
+        ends = self._log_end[rows]
+        inside = (ends > frame) & (ends < following)
+        if not inside.any():
+            return None
+        capture: dict[int, list[int]] = {}
+        for a, end in zip(rows[inside], ends[inside]):
+            capture.setdefault(int(end), []).append(int(a))
+        return capture
+
+    def _snapshot_of(self, a: int) -> tuple:
+        """Outcome values and observation of agent row ``a`` at the current frame (its last recorded frame)."""
+        outcome = self.world.outcome([int(self.agent_ids[a])])
+        base = self._arrays["lt_base"][a]
+        values = (int(outcome.lane_transitions[0, 0]) - int(base), float(outcome.final_speed[0, 0]),
+                  float(outcome.dist_headway[0, 0]), float(outcome.max_env_force[0, 0]))
+        observation = self._observation.observe(self.world, self._columns[[a]], self._arrays["lane_goal"][[a]])[0]
+        return values, observation
+
+    def _interval_outcome(self, rows: np.ndarray, captured: dict) -> Outcome:
+        """(K,) outcome of the live agents ``rows`` over the interval (``rewards``)."""
+        raw = self.world.outcome([int(i) for i in self.agent_ids[rows]])
+        lt = raw.lane_transitions[0] - self._arrays["lt_base"][rows]
+        fs, dh, mef = raw.final_speed[0].copy(), raw.dist_headway[0].copy(), raw.max_env_force[0].copy()
+        if captured:
+            position = {int(a): k for k, a in enumerate(rows)}
+            for a, (values, _) in captured.items():
+                k = position[a]
+                lt[k], fs[k], dh[k], mef[k] = values
+        return Outcome(lane_transitions=lt, final_speed=fs, dist_headway=dh, max_env_force=mef,
+                       action_done=raw.action_done[0], present=raw.present[0], body_ids=raw.body_ids,
+                       frame=raw.frame)
+
+    def _ends(self, rows: np.ndarray, outcome: Outcome, frame: int) -> dict[int, str]:
+        """Why agents ``rows`` leave at decision ``frame`` (row → reason), for those that do."""
+        ends: dict[int, str] = {}
+        if self.controlled:
+            crashed = outcome.max_env_force > self.config.crash_force
+            lanes = self.world.state.lanes[0, self._columns[rows]]
+            off = ~lanes.any(axis=1) if (self.config.terminate_off_road and lanes.shape[1]) else np.zeros(len(rows),
+                                                                                                          bool)
+            for k, a in enumerate(rows):
+                if crashed[k]:
+                    ends[int(a)] = "crash"
+                elif off[k]:
+                    ends[int(a)] = "off_road"
+        else:
+            for a in rows[self._log_end[rows] <= frame]:
+                ends[int(a)] = "log_end"
+        if frame >= self.frames.end:
+            for a in rows:
+                ends.setdefault(int(a), "episode_end")
+        return ends
+
+    def _observe(self, rows: np.ndarray, captured: dict | None = None) -> dict[str, np.ndarray]:
+        if len(rows) == 0:
+            return {}
+        values = self._observation.observe(self.world, self._columns[rows], self._arrays["lane_goal"][rows])
+        names = self.possible_agents
+        result = {names[a]: values[k] for k, a in enumerate(rows)}
+        for a, (_, observation) in (captured or {}).items():
+            result[names[a]] = observation
+        return result
+
+    def _infos(self, rows, frame: int, metrics: np.ndarray, outcome: Outcome, captured: dict, ends: dict) -> dict:
+        """infos of the agents ``rows`` after a step (module docstring)."""
+        names = self.possible_agents
+        ids = self.agent_ids[rows].tolist()
+        frames = [int(self._log_end[a]) if int(a) in captured else frame for a in rows]
+        values = zip(outcome.lane_transitions.tolist(), outcome.final_speed.tolist(),
+                     outcome.dist_headway.tolist(), outcome.max_env_force.tolist())
+        infos = {}
+        for a, track, at, row, (lt, fs, dh, mef) in zip(rows.tolist(), ids, frames, metrics.tolist(), values):
+            info = {"track_id": track, "frame": at, "metrics": dict(zip(METRICS, row)),
+                    "outcome": {"lane_transitions": int(lt), "final_speed": fs, "headway": dh,
+                                "max_env_force": mef}}
+            if a in ends:
+                info["end"] = ends[a]
+            infos[names[a]] = info
+        return infos
+
+    # ------------------------------------------------------------------------------------------------ extras
+
+    def state(self) -> np.ndarray:
+        """The global state for centralised critics (``observations.GlobalState``): (N·10,) float32."""
+        if not self._arrays:
+            raise ConfigError("call reset() before state()")
+        return self._global.state(self.world, self._active, self._agent_master[self._live_rows()])
+
+    def keep_action(self, agent: str):
+        """The ``goal`` action that keeps the agent's lane with the speed goal nearest its current speed."""
+        if not isinstance(self._actions, GoalAction):
+            raise ConfigError("keep_action() exists for action_type='goal' only")
+        a = self._row[agent]
+        column = self._columns[a]
+        real = self.world.state.real[:, 0]
+        speed = real[_VX, column] * real[_COS, column] + real[_VY, column] * real[_SIN, column]
+        return self._actions.encode(self._actions.nearest_speed_index(float(speed)), KEEP)
+
+    def clone(self) -> EnvSnapshot:
+        """Save the episode state (World state arrays + bookkeeping); see ``restore``."""
+        if not self._arrays:
+            raise ConfigError("call reset() before clone()")
+        return EnvSnapshot(self.world, self.world.state.copy(), self._active.copy(), self._gone.copy(),
+                           {k: v.copy() for k, v in self._arrays.items()}, tuple(self.agents))
+
+    def restore(self, snapshot: EnvSnapshot) -> None:
+        """Return to a state saved by ``clone`` (the snapshot stays valid for further restores)."""
+        if not isinstance(snapshot, EnvSnapshot) or snapshot.world.recording is not self.recording \
+                or len(snapshot.gone) != self._master.num_bodies:
+            raise ConfigError("restore() takes a snapshot made by clone() of this environment")
+        snapshot.world.state = snapshot.state.copy()
+        self._set_world(snapshot.world, snapshot.active.copy())
+        self._gone = snapshot.gone.copy()
+        self._background.rebase(self.world, ())
+        self._arrays = {k: v.copy() for k, v in snapshot.arrays.items()}
+        self.agents = list(snapshot.agents)
+
+    def roles(self) -> np.ndarray:
+        """(N,) role of every World body for rendering: 0 background recorded, 1 background simulated, 2 live
+        controlled agent, 3 live replayed agent, 4 agent not live."""
+        it = self.world.state.ints[:, 0]
+        simulated = (it[INT["mode"]] == BodyMode.CONTROLLED) & (it[INT["sim_start"]] <= self.world.frame)
+        roles = simulated.astype(np.int8)
+        if self._arrays:
+            status = self._arrays["status"]
+            inside = self._columns >= 0
+            roles[self._columns[inside]] = np.where(status[inside] == LIVE, 2 if self.controlled else 3, 4)
+        return roles
+
+    def render(self):
+        if self.render_mode is None:
+            logger.warning("render() called without a render_mode (use 'rgb_array' or 'human')")
+            return None
+        from .render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.recording.road_map, self.config, human=self.render_mode == "human",
+                                      fps=self.metadata["render_fps"])
+        follow = self.config.render_follow
+        if follow == "ego":
+            rows = self._live_rows() if self._arrays else []
+            follow = int(self.agent_ids[rows[0]]) if len(rows) else None
+        image = self._renderer.draw(self.world, self.roles(), follow)
+        return image if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
