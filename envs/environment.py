@@ -32,6 +32,12 @@ class BodyGeometry:
     mass: np.ndarray
     drag_area: np.ndarray
 
+    def take(self, columns: np.ndarray) -> BodyGeometry:
+        """The geometry of the bodies at ``columns`` only."""
+        pairs = np.ix_(columns, [0], columns)
+        return BodyGeometry(self.half_length[columns], self.half_width[columns], self.half_width_sum2[pairs],
+                            self.reach2[pairs], self.distinct[pairs], self.mass[columns], self.drag_area[columns])
+
     @classmethod
     def of(cls, params: BodyParams) -> BodyGeometry:
         half_length = 0.5 * params.length

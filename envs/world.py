@@ -148,6 +148,7 @@ class World:
         self.config = config
         self.state = state
         self.geometry = BodyGeometry.of(params)
+        self._geometry_cache: tuple[bytes | None, BodyGeometry | None] = (None, None)
         self.trig = Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd")
         self.dt = 1.0 / recording.meta.frame_rate
         self.frame_ms = 1000.0 / recording.meta.frame_rate
@@ -637,10 +638,29 @@ class World:
         present = it[_PRESENT] == 1
         row = self.recorded.row(self.frame)
         known = simulated | (self.recorded.velocity_valid[row] if row is not None else False)
-        fx, fy, tau, headway = environment(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known,
-                                           self.geometry, self.dt, self.config.exact_contact,
-                                           self.config.contact_model)
-        r[_FX], r[_FY], r[_TAU], r[_DH] = fx, fy, tau, headway
+        known = np.broadcast_to(known, present.shape)
+        columns = np.flatnonzero(present.any(axis=0))
+        if len(columns) == present.shape[1]:
+            fx, fy, tau, headway = environment(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known,
+                                               self.geometry, self.dt, self.config.exact_contact,
+                                               self.config.contact_model)
+            r[_FX], r[_FY], r[_TAU], r[_DH] = fx, fy, tau, headway
+            return
+        # Bodies absent from every world take no part: compute the pairs of the others only.
+        geometry = self._geometry_of(columns)
+        fx, fy, tau, headway = environment(*(a[:, columns] for a in (r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h,
+                                                                     present, known)),
+                                           geometry, self.dt, self.config.exact_contact, self.config.contact_model)
+        r[_FX], r[_FY], r[_TAU] = 0.0, 0.0, 0.0
+        r[_DH] = 100.0
+        r[_FX][:, columns], r[_FY][:, columns], r[_TAU][:, columns], r[_DH][:, columns] = fx, fy, tau, headway
+
+    def _geometry_of(self, columns: np.ndarray) -> BodyGeometry:
+        """BodyGeometry of a subset of the bodies, cached for the last subset asked for."""
+        key = columns.tobytes()
+        if self._geometry_cache[0] != key:
+            self._geometry_cache = (key, self.geometry.take(columns))
+        return self._geometry_cache[1]
 
     def _accumulate(self, frame: int) -> None:
         """Lane transitions and max |F_env| at ``frame`` (the new current frame)."""
