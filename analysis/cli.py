@@ -1,4 +1,4 @@
-"""The ``simcars`` command line: generate synthetic recordings and extract convoy scenes.
+"""The ``simcars`` command line: generate synthetic recordings, extract convoy scenes, analyse them, evaluate.
 
 Every command reports bad input as one ``simcars: error: ...`` line naming the file, column or option, and
 exits with status 2; nothing already written is lost (outputs are written atomically).
@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -41,13 +42,17 @@ def _scenes(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    from simcars.analysis.bench_env import bench_env, format_bench_env
     from simcars.analysis.bench_io import bench_io
     from simcars.analysis.bench_world import bench_world, format_bench_world
 
     if not args.minutes > 0:
         raise ConfigError(f"--minutes must be positive, got {args.minutes}")
-    targets = ["io", "world"] if args.target == "all" else [args.target]
+    targets = ["io", "world", "env"] if args.target == "all" else [args.target]
     result = {}
+    if "env" in targets:
+        result["env"] = bench_env()
+        print(format_bench_env(result["env"]))
     if "world" in targets:
         result["world"] = bench_world()
         print(format_bench_world(result["world"]))
@@ -56,6 +61,155 @@ def _bench(args: argparse.Namespace) -> int:
         print(json.dumps({"io": result["io"]}, indent=2))
     if args.out:
         write_text_atomic(args.out, json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+def _scene_meta_paths(patterns: list[str]) -> list[Path]:
+    """Scene meta JSONs of ``--scenes``: a folder means its ``*.json``; otherwise globs (``**`` allowed)."""
+    import glob
+
+    from simcars.analysis.engine import FAILURES_FILE
+
+    found: dict[Path, Path] = {}
+    for pattern in patterns:
+        if Path(pattern).is_dir():
+            matches = sorted(Path(pattern).glob("*.json"))
+        else:
+            matches = sorted(Path(p) for p in glob.glob(pattern, recursive=True))
+        matches = [p for p in matches if p.is_file() and p.suffix == ".json" and p.name != FAILURES_FILE]
+        if not matches:
+            raise ConfigError(f"--scenes {pattern!r} matches no scene meta .json file")
+        for path in matches:
+            found.setdefault(path.resolve(), path)
+    return list(found.values())
+
+
+def _agent_list(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        ids = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise ConfigError(f"--agents must be a comma list of track ids like 1,2,3, got {text!r}") from None
+    if not ids:
+        raise ConfigError(f"--agents must name at least one track id, got {text!r}")
+    return ids
+
+
+def _analysis_tasks(args: argparse.Namespace):
+    """(tasks, preloaded recordings) of the analyse arguments; ConfigError / SceneError for bad ones."""
+    from simcars.analysis.engine import scene_tasks, window_task
+    from simcars.replay.builtin import builtin_scenes_dir
+
+    sources = [name for name, given in (("--demo", args.demo), ("--scenes", args.scenes),
+                                        ("--recording", args.recording), ("--data-dir", args.data_dir)) if given]
+    if len(sources) != 1:
+        raise ConfigError("give exactly one of --demo, --scenes GLOB, --recording DIR:ID or --data-dir DIR "
+                          f"--recording-id N (got {', '.join(sources) if sources else 'none'})")
+    window_options = [n for n, v in (("--start", args.start), ("--end", args.end), ("--agents", args.agents),
+                                     ("--recording-id", args.recording_id)) if v is not None]
+    if (args.demo or args.scenes) and window_options:
+        raise ConfigError(f"{', '.join(window_options)} only apply to a recording window (--recording or --data-dir)")
+    if args.trimmed_dir is not None and not args.scenes:
+        raise ConfigError("--trimmed-dir only applies to --scenes")
+    if args.demo and (args.map is not None or args.dataset != "auto"):
+        raise ConfigError("--demo runs the built-in highD scenes; --dataset and --map do not apply")
+    if args.demo:
+        return scene_tasks(sorted(builtin_scenes_dir().glob("scene-*.json")), dataset="highd"), {}
+    if args.scenes:
+        return scene_tasks(_scene_meta_paths(args.scenes), args.trimmed_dir, args.dataset, args.map), {}
+    if args.recording:
+        directory, sep, recording = args.recording.rpartition(":")
+        if not sep or not directory or not recording:
+            raise ConfigError(f"--recording must be DIR:ID (e.g. highD/data:5), got {args.recording!r}")
+    else:
+        if args.recording_id is None:
+            raise ConfigError("--data-dir needs --recording-id N")
+        directory, recording = args.data_dir, str(args.recording_id)
+    task, full = window_task(directory, recording, args.start, args.end, _agent_list(args.agents), args.dataset,
+                             args.map)
+    return [task], {task.name: full}
+
+
+def _analyse(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from tqdm import tqdm
+
+    from simcars.analysis import engine
+    from simcars.analysis.engine import TWIN_FORMS, RunSettings, report_line, run
+
+    from simcars.analysis.discovery import AnalysisConfig
+
+    defaults = AnalysisConfig()
+    twins = TWIN_FORMS if args.twin == "both" else (args.twin or defaults.twin,)
+    thresholds = args.threshold if args.threshold else [defaults.threshold]
+    if args.engine != "local":
+        raise ConfigError(f"--engine {args.engine!r} is not available; use local")
+    if args.jobs < 0:
+        raise ConfigError(f"--jobs must be >= 0 (0: one per CPU), got {args.jobs}")
+    jobs = (os.cpu_count() or 1) if args.jobs == 0 else args.jobs
+    if args.out is None and not args.demo:
+        raise ConfigError("--out DIR is required (the folder for the per-scene JSON results)")
+    RunSettings(Path(args.out or "."), tuple(thresholds), twins, jobs)  # validate options before any loading
+    tasks, preloaded = _analysis_tasks(args)
+
+    def report_failure(outcome) -> None:
+        if outcome.failed:
+            tqdm.write(report_line(outcome), file=sys.stderr)
+
+    with tempfile.TemporaryDirectory(prefix="simcars-demo-") as temporary:
+        out = Path(args.out) if args.out else Path(temporary)
+        settings = RunSettings(out, tuple(thresholds), twins, jobs, args.force, progress=not args.quiet,
+                               include_time=not args.no_time)
+        report = run(tasks, settings, engine.analyse_with_core, preloaded=preloaded, on_outcome=report_failure)
+        if args.demo:
+            _print_demo(report)
+        elif not args.quiet:
+            print(f"analysed {_count(len(report.analysed), 'scene')}, skipped {len(report.skipped)} already "
+                  f"analysed, {len(report.failed)} failed -> {out}")
+    if report.failed:
+        kept = "" if args.out else " (the demo's temporary folder is deleted; pass --out to keep it)"
+        print(f"simcars: {len(report.failed)} of {_count(len(tasks), 'scene')} failed; see "
+              f"{out / 'failures.json'}{kept}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _count(number: int, noun: str) -> str:
+    return f"{number} {noun}{'' if number == 1 else 's'}"
+
+
+def _print_demo(report) -> None:
+    from simcars.analysis.evaluation import evaluate, read_scene_links, summary_line
+
+    settings = report.settings
+    for twin, threshold, folder in settings.output_folders():
+        title = f"twin worlds {twin}, λ_a = {threshold:g}"
+        print(title)
+        scenes = []
+        for outcome in report.outcomes:
+            if outcome.failed:
+                continue
+            path = settings.output_path(outcome.task.name, twin, threshold)
+            document = json.loads(path.read_text(encoding="utf-8"))
+            explanations = document.get("explanations") or []
+            print(f"  {outcome.task.name}: {len(explanations)} link{'s' if len(explanations) != 1 else ''}")
+            for sentence in explanations:
+                print(f"    {sentence}")
+            scenes.append(read_scene_links(path))
+        if scenes:
+            print(summary_line(evaluate(scenes)))
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from simcars.analysis.evaluation import evaluate_paths, format_report
+
+    exclude = [args.out] if args.out else []
+    report = evaluate_paths(args.results, legacy=args.legacy, field=args.field, exclude=exclude)
+    print(format_report(report))
+    if args.out:
+        write_text_atomic(args.out, json.dumps(report.to_json(), indent=2, ensure_ascii=False) + "\n")
     return 0
 
 
@@ -95,12 +249,70 @@ def build_parser() -> argparse.ArgumentParser:
                     "highway-env's road simulation with 40 vehicles in the same run (ratios). io: write a "
                     "highD-sized synthetic recording (about 1,500 tracks and 1.2 M rows for 17 minutes), then load "
                     "it with SimCARS and with plain pandas.read_csv, each in a fresh process; prints seconds, peak "
-                    "memory (MB) and the ratio. all: both.")
-    bench.add_argument("target", choices=["world", "io", "all"], help="what to measure")
+                    "memory (MB) and the ratio. env: vehicle-steps/s of parallel_env on the built-in highD recording "
+                    "(all replayed, all controlled, one agent) next to highway-env's highway-fast-v0. all: every one.")
+    bench.add_argument("target", choices=["world", "env", "io", "all"], help="what to measure")
     bench.add_argument("--minutes", type=float, default=17.0, help="recording length for io (default 17)")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--out", default=None, help="also save the figures as JSON here")
     bench.set_defaults(run=_bench)
+
+    analyse = commands.add_parser(
+        "analyse", help="causal analysis of convoy scenes or a window of a recording",
+        description="Learn a reward profile per affected action, run the twin-world test of every action pair and "
+                    "write one JSON per scene in the published schema (scene_id, convoy_head_id, convoy_tail_id, "
+                    "independent_ids, causal_links, time_elapsed_in_microseconds) plus explanations and extras. "
+                    "Finished scenes are skipped on a rerun (--force recomputes); a failed scene is reported (stderr "
+                    "and OUT/failures.json, exit status 1) and the others continue.")
+    source = analyse.add_argument_group("what to analyse (exactly one of --demo, --scenes, --recording, --data-dir)")
+    source.add_argument("--demo", action="store_true",
+                        help="the built-in convoy scenes; prints one explanation per link and an evaluation line")
+    source.add_argument("--scenes", nargs="+", metavar="GLOB",
+                        help="scene meta JSONs (a folder means its *.json) with their trimmed recordings "
+                             "<stem>-{recordingMeta,tracksMeta,tracks}.csv[.gz] beside them or in --trimmed-dir")
+    source.add_argument("--trimmed-dir", metavar="DIR", help="folder of the trimmed scene CSVs")
+    source.add_argument("--recording", metavar="DIR:ID", help="a full recording: folder and recording id or prefix")
+    source.add_argument("--data-dir", metavar="DIR", help="a folder of recordings (with --recording-id)")
+    source.add_argument("--recording-id", type=int, metavar="N", help="the recording id in --data-dir")
+    source.add_argument("--start", type=int, metavar="FRAME", help="first frame of the window (default: the first)")
+    source.add_argument("--end", type=int, metavar="FRAME", help="last frame of the window, inclusive (default: the last)")
+    source.add_argument("--agents", metavar="IDS", help="comma list of track ids to analyse (default: all in the window)")
+    source.add_argument("--dataset", default="auto", choices=["auto", *DATASETS],
+                        help="file format (default auto: highD if tracksMeta has 'id', else the inD family)")
+    source.add_argument("--map", metavar="PATH", help="lanelet2 .osm map of an inD/rounD/exiD/uniD recording "
+                                                      "(default: found beside the data)")
+    method = analyse.add_argument_group("method")
+    method.add_argument("--threshold", type=float, nargs="+", metavar="λ",
+                        help="link threshold λ_a >= 0 on the action distance (several: one output folder per λ, "
+                             "from one run of the twin worlds; default: AnalysisConfig's, 0)")
+    method.add_argument("--twin", choices=["asymmetric", "symmetric", "both"], default=None,
+                        help="twin-world form (both: one output folder per form; default: AnalysisConfig's, "
+                             "asymmetric)")
+    running = analyse.add_argument_group("running")
+    running.add_argument("--out", metavar="DIR", help="output folder (required, except with --demo: temporary)")
+    running.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1; 0: one per CPU)")
+    running.add_argument("--engine", default="local", choices=["local"], help="where the jobs run (default local)")
+    running.add_argument("--force", action="store_true", help="recompute scenes whose output exists")
+    running.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    running.add_argument("--no-time", action="store_true",
+                         help="write time_elapsed_in_microseconds = 0 and no time breakdown, so reruns give "
+                              "byte-identical files")
+    analyse.set_defaults(run=_analyse)
+
+    evaluate = commands.add_parser(
+        "evaluate", help="precision, recall, fallout and F1 of analysis outputs against the convoy ground truth",
+        description="Pooled TP/FP/FN/TN over per-scene result JSONs (truth: the head-tail link). Clean counting "
+                    "(unique unordered non-self pairs, plus a directed variant) or --legacy: the published "
+                    "evaluate_performance.py counting, quirks included. Several folders or thresholds (a "
+                    "'threshold' field or folders named like 0.3) give a table per threshold and twin form, ROC "
+                    "points (fallout, recall) and the best threshold by F1.")
+    evaluate.add_argument("results", nargs="+", metavar="OUT_GLOB",
+                          help="result files: globs (quote them; ** allowed) or folders (their *.json)")
+    evaluate.add_argument("--legacy", action="store_true", help="the published evaluator's counting")
+    evaluate.add_argument("--field", default="causal_links",
+                          help="the link field to evaluate (default causal_links; e.g. reward_causal_links)")
+    evaluate.add_argument("--out", metavar="JSON", help="also write the report as JSON here")
+    evaluate.set_defaults(run=_evaluate)
     return parser
 
 

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simcars.envs import Action
 from simcars.envs.extraction import ExtractionParams, TimedAction, extract_actions, extract_all, recorded_speed
 from simcars.replay import ConfigError, Recording, RecordingMeta, SceneError, Track, read_highd
 from simcars.replay.highd_map import highd_road_map

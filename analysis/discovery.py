@@ -1,0 +1,298 @@
+"""Causal discovery over a scene or a window of a recording: the published loop of spec/method.md §8.
+
+    for every affected agent E of the agents, every action i ≥ 1 of E (start t_a, horizon H):
+        learn E's reward profile for action i from the recorded state (``profiles``)
+        for every other agent C with an action k ≥ 1 in force at t_a (``twins.causing_action``):
+            twin-world test of (C, k) → (E, i); a link if d_a(best, best') > λ_a
+        (the learning rollout and every twin world of action i are ONE batched rollout, ``twins.twin_tests``)
+
+Agents are the scene's agents (convoy head, tail, independents — ``restrict_to_scene_agents``, as the paper's runs;
+otherwise every vehicle of the trimmed recording). Actions are extracted for the agents only (the reference extracts
+every vehicle of the trimmed file; only the agents' actions are ever used). Other vehicles replay their logs and take
+part in contacts and headways. Times reported: extraction, learning (the recorded timeline of observed outcomes, the
+profile fits and world 0's share of the batched rollouts), twin worlds (the other worlds' share), total (wall time
+from just before extraction to the end of discovery, file loading excluded — the published
+``time_elapsed_in_microseconds``). The rollout shares are proportional to the worlds in the batch (an estimate: the
+worlds of one affected action advance together).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+
+from simcars.envs import WorldConfig
+from simcars.envs.extraction import ExtractionParams, TimedAction, extract_actions
+from simcars.replay import ConfigError, Recording, SceneError
+
+from .explain import explain_graph
+from .graph import CausalGraph, Link
+from .profiles import LearntProfile, RecordedTimeline, action_horizon
+from .twins import TWIN_FORMS, PairResult, causing_action, twin_tests
+
+__all__ = ["AnalysisConfig", "SceneAnalysis", "analyse_scene", "analyse_window"]
+
+log = logging.getLogger(__name__)
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("simcars")
+    except Exception:  # noqa: BLE001 - not installed as a distribution
+        return "unknown"
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """Every option of a causal analysis.
+
+    Attributes:
+        threshold: λ_a ≥ 0, the link threshold on the action distance (strict >; the paper's best F1 is at 0).
+        twin: ``asymmetric`` (the reference) or ``symmetric`` (``twins``).
+        extraction: ExtractionParams of the action extraction (the paper's 0.48/2.48/0.1/1.0/0.48).
+        world: WorldConfig of every World (defaults fix the reference's defects; ``WorldConfig.reference()``).
+        restrict_to_scene_agents: only the scene's agents are affected / causing agents (the paper's runs); else
+            every vehicle of the recording.
+        restrict_bodies: Worlds hold only the bodies that can interact within the horizon (``twins``).
+    """
+
+    threshold: float = 0.0
+    twin: str = "asymmetric"
+    extraction: ExtractionParams = field(default_factory=ExtractionParams)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    restrict_to_scene_agents: bool = True
+    restrict_bodies: bool = True
+
+    def __post_init__(self) -> None:
+        threshold = self.threshold
+        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not math.isfinite(threshold) \
+                or threshold < 0:
+            raise ConfigError(f"AnalysisConfig.threshold (λ_a) must be a finite number >= 0, got {threshold!r}")
+        object.__setattr__(self, "threshold", float(threshold))
+        if self.twin not in TWIN_FORMS:
+            raise ConfigError(f"AnalysisConfig.twin must be one of {TWIN_FORMS}, got {self.twin!r}")
+        if not isinstance(self.extraction, ExtractionParams):
+            raise ConfigError(f"AnalysisConfig.extraction must be ExtractionParams, got {self.extraction!r}")
+        if not isinstance(self.world, WorldConfig):
+            raise ConfigError(f"AnalysisConfig.world must be a WorldConfig, got {self.world!r}")
+        for name in ("restrict_to_scene_agents", "restrict_bodies"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"AnalysisConfig.{name} must be True or False, got {getattr(self, name)!r}")
+
+    def replace(self, **changes) -> AnalysisConfig:
+        """A copy with some options changed (ConfigError for unknown names)."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ConfigError(f"unknown AnalysisConfig option(s) {unknown}; options are {sorted(known)}")
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        return {"threshold": self.threshold, "twin": self.twin,
+                "extraction": {f.name: getattr(self.extraction, f.name) for f in fields(self.extraction)},
+                "world": {f.name: getattr(self.world, f.name) for f in fields(self.world)},
+                "restrict_to_scene_agents": self.restrict_to_scene_agents, "restrict_bodies": self.restrict_bodies}
+
+
+@dataclass(frozen=True, eq=False)
+class SceneAnalysis:
+    """The result of ``analyse_scene`` / ``analyse_window``.
+
+    Attributes:
+        graph: the CausalGraph (actions of the agents, links).
+        profiles: (agent id, action index) → LearntProfile of every affected action.
+        pairs: every twin-world test run (linked or not), in run order.
+        explanations: one sentence per link (graph link order).
+        timing: seconds: ``extraction``, ``learning``, ``twin_worlds``, ``total``.
+        agent_ids: the agents analysed.  config: the AnalysisConfig.  meta: the scene meta (or None).
+        skipped: agent id → why it was left out (extraction errors of non-scene vehicles).
+        stats: counts of the work done: ``affected_actions``, ``pairs``, ``links``, ``candidate_world_steps`` (Σ over
+            affected actions of worlds × candidates × horizon frames), ``horizon_frames`` (Σ H), ``preroll_frames``
+            (Σ t_a − earliest t_c), ``mean_bodies`` (bodies per World), ``reruns`` (restricted rollouts re-run with more bodies).
+    """
+
+    graph: CausalGraph
+    profiles: dict[tuple[int, int], LearntProfile]
+    pairs: tuple[PairResult, ...]
+    explanations: tuple[str, ...]
+    timing: dict[str, float]
+    agent_ids: tuple[int, ...]
+    config: AnalysisConfig
+    meta: object = None
+    skipped: dict[int, str] = field(default_factory=dict)
+    stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def links(self) -> dict[int, list[int]]:
+        """{cause id: sorted effect ids}."""
+        return self.graph.agent_links()
+
+    def extras(self, include_time: bool = True) -> dict:
+        """The extra JSON fields (``graph.to_json``'s ``extras``)."""
+        rate, first = self.graph.frame_rate, self.graph.first_frame
+        out = {
+            "profiles": [p.as_dict(rate, first) for _, p in sorted(self.profiles.items())],
+            "pairs": [p.as_dict(rate, first) for p in self.pairs],
+            "explanations": list(self.explanations),
+            "threshold": self.config.threshold,
+            "twin": self.config.twin,
+            "config": self.config.as_dict(),
+            "agent_ids": list(self.agent_ids),
+            "skipped_agents": {str(k): v for k, v in self.skipped.items()},
+            "stats": dict(self.stats),
+            "simcars_version": _version(),
+        }
+        if include_time:
+            out["time_breakdown_s"] = dict(self.timing)
+        return out
+
+    def to_json(self, include_time: bool = True) -> str:
+        """The output JSON (``CausalGraph.to_json``): published schema + extras. ``include_time=False`` writes
+        ``time_elapsed_in_microseconds`` = 0 and no breakdown, so identical inputs give byte-identical files."""
+        elapsed = int(round(self.timing["total"] * 1e6)) if include_time else 0
+        return self.graph.to_json(self.meta, time_elapsed_us=elapsed, **self.extras(include_time))
+
+
+def _meta_agents(meta) -> tuple[int, ...] | None:
+    if meta is None:
+        return None
+    if hasattr(meta, "agent_ids"):
+        return tuple(meta.agent_ids)
+    if isinstance(meta, Mapping) and "convoy_head_id" in meta:
+        return (meta["convoy_head_id"], meta["convoy_tail_id"], *meta.get("independent_ids", ()))
+    return None
+
+
+def _check_ids(recording: Recording, agent_ids: Iterable[int]) -> tuple[int, ...]:
+    ids = []
+    for i in agent_ids:
+        if isinstance(i, bool) or not isinstance(i, int) and not hasattr(i, "__index__"):
+            raise SceneError(f"agent ids must be integer track ids, got {i!r}")
+        ids.append(int(i))
+    missing = [i for i in ids if i not in recording.tracks]
+    if missing:
+        span = f"{recording.track_ids[0]}..{recording.track_ids[-1]}" if recording.tracks else "none"
+        raise SceneError(f"recording {recording.source or recording.meta.recording_id} has no track(s) {missing} "
+                         f"named as agents; its track ids span {span}")
+    if len(set(ids)) != len(ids):
+        raise SceneError(f"agent ids must be distinct, got {ids}")
+    return tuple(ids)
+
+
+def analyse_scene(recording: Recording, agent_ids: Sequence[int], config: AnalysisConfig = AnalysisConfig(), *,
+                  meta=None) -> SceneAnalysis:
+    """Causal discovery on a scene (module docstring): ``agent_ids`` are the scene's agents (convoy head, tail,
+    independents; SceneError for an id the recording lacks); ``meta`` the scene meta (``SceneMeta`` or a mapping
+    with the published keys) copied into the JSON."""
+    if not isinstance(config, AnalysisConfig):
+        raise ConfigError(f"config must be an AnalysisConfig, got {type(config).__name__}")
+    scene_agents = _check_ids(recording, agent_ids)
+    if not scene_agents:
+        raise SceneError("a scene needs at least one agent")
+    agents = scene_agents if config.restrict_to_scene_agents else tuple(recording.track_ids)
+    return _discover(recording, agents, set(scene_agents), config, meta)
+
+
+def analyse_window(recording: Recording, first_frame: int, last_frame: int, agent_ids: Sequence[int] | None = None,
+                   config: AnalysisConfig = AnalysisConfig()) -> SceneAnalysis:
+    """Causal discovery on frames ``first_frame..last_frame`` of a (full) recording: tracks cut to the window;
+    agents = ``agent_ids`` (each must be recorded in the window) or every track recorded in it (those whose actions
+    cannot be extracted — e.g. shorter than the sampling needs — are skipped and listed in ``skipped``). SceneError
+    for an empty window or absent ids."""
+    if not isinstance(config, AnalysisConfig):
+        raise ConfigError(f"config must be an AnalysisConfig, got {type(config).__name__}")
+    for name, value in (("first_frame", first_frame), ("last_frame", last_frame)):
+        if isinstance(value, bool) or not hasattr(value, "__index__"):
+            raise SceneError(f"{name} must be an integer frame, got {value!r}")
+    first_frame, last_frame = int(first_frame), int(last_frame)
+    if last_frame < first_frame:
+        raise SceneError(f"empty window: last frame {last_frame} is before first frame {first_frame}")
+    window = recording.window(first_frame, last_frame)
+    if not window.tracks:
+        raise SceneError(f"empty window: no track of recording {recording.source or recording.meta.recording_id} "
+                         f"is recorded in frames {first_frame}..{last_frame}")
+    if agent_ids is None:
+        agents = tuple(window.track_ids)
+        required: set[int] = set()
+    else:
+        _check_ids(recording, agent_ids)
+        absent = [int(i) for i in agent_ids if int(i) not in window.tracks]
+        if absent:
+            raise SceneError(f"agents {absent} are not recorded in frames {first_frame}..{last_frame}")
+        agents = _check_ids(window, agent_ids)
+        required = set(agents)
+    return _discover(window, agents, required, config, None)
+
+
+def _discover(recording: Recording, agents: tuple[int, ...], required: set[int], config: AnalysisConfig,
+              meta) -> SceneAnalysis:
+    start = time.perf_counter()
+    actions: dict[int, tuple[TimedAction, ...]] = {}
+    skipped: dict[int, str] = {}
+    for agent in agents:
+        try:
+            actions[agent] = extract_actions(recording, agent, config.extraction,
+                                             unwrap_heading=config.world.unwrap_heading)
+        except SceneError as error:
+            if agent in required:
+                raise
+            skipped[agent] = str(error)
+            log.info("agent %s skipped: %s", agent, error)
+    extracted = time.perf_counter()
+    usable = [a for a in agents if a in actions]
+    rate = recording.meta.frame_rate
+    graph = CausalGraph(actions, frame_rate=rate, first_frame=recording.meta.first_frame)
+    profiles: dict[tuple[int, int], LearntProfile] = {}
+    pairs: list[PairResult] = []
+    learning = twin_worlds = 0.0
+    stats = {"affected_actions": 0, "pairs": 0, "links": 0, "candidate_world_steps": 0, "horizon_frames": 0,
+             "preroll_frames": 0, "mean_bodies": 0.0, "reruns": 0}
+    if usable:
+        lo = min(recording.track(a).first_frame for a in usable)
+        hi = max(recording.track(a).last_frame for a in usable)
+        timeline = RecordedTimeline(recording, lo, hi, config=config.world, observed_ids=usable)
+        learning += time.perf_counter() - extracted
+    for effect in usable:
+        effect_actions = actions[effect]
+        track = recording.track(effect)
+        for index in range(1, len(effect_actions)):
+            t_a = effect_actions[index].start_frame
+            horizon = action_horizon(recording, effect, effect_actions, index)
+            if horizon < 1 or not track.first_frame < t_a < track.last_frame:
+                log.info("agent %s action %s (frame %s) has no horizon: skipped", effect, index, t_a)
+                continue
+            causes = [c for c in (causing_action(recording, other, actions[other], t_a)
+                                  for other in usable if other != effect) if c is not None]
+            result = twin_tests(recording, effect, effect_actions, index, causes, threshold=config.threshold,
+                                twin=config.twin, config=config.world, timeline=timeline,
+                                restrict_bodies=config.restrict_bodies)
+            share = result.rollout_s / result.worlds
+            learning += share + result.other_s
+            twin_worlds += result.rollout_s - share
+            profiles[(effect, index)] = result.profile
+            stats["affected_actions"] += 1
+            stats["candidate_world_steps"] += result.worlds * result.candidates * horizon
+            stats["horizon_frames"] += horizon
+            stats["preroll_frames"] += t_a - min([t_a, *(c.start_frame for c in causes)])
+            stats["mean_bodies"] += len(result.bodies)
+            stats["reruns"] += result.reruns
+            log.debug("agent %s action %s: %d causes, %d bodies, %.3f s", effect, index, len(causes),
+                      len(result.bodies), result.rollout_s + result.other_s)
+            for pair in result.pairs:
+                pairs.append(pair)
+                if pair.linked:
+                    graph.add(Link(pair.cause_id, pair.cause_index, pair.effect_id, pair.effect_index, pair.impact,
+                                   pair.factual_best, pair.counterfactual_best, pair.twin))
+    explanations = tuple(explain_graph(graph, profiles, road_map=recording.road_map))
+    stats["pairs"] = len(pairs)
+    stats["links"] = len(graph)
+    if stats["affected_actions"]:
+        stats["mean_bodies"] /= stats["affected_actions"]
+    total = time.perf_counter() - start
+    timing = {"extraction": extracted - start, "learning": learning, "twin_worlds": twin_worlds, "total": total}
+    return SceneAnalysis(graph, profiles, tuple(pairs), explanations, timing, tuple(usable), config, meta, skipped,
+                         stats)

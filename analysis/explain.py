@@ -1,0 +1,133 @@
+"""Explanations: one English sentence per causal link, from the two actions and the affected agent's reward profile.
+
+    "vehicle 12 braking at 31.2 s caused vehicle 15 to slow to 20 m/s, as vehicle 15 prioritises keeping its headway"
+
+- The cause's verb compares its action k with its previous action k − 1: a lower speed goal → "braking", a higher one
+  → "accelerating" (changes below ``SPEED_TOLERANCE`` m/s count as none), a lane goal that is the previous lane's
+  left / right neighbour → "changing lane left / right" (another lane, e.g. a successor lanelet → "moving to lane
+  L"), nothing → "keeping speed". Its time is the start of action k in seconds since the recording start.
+- The effect compares the affected action i with i − 1 the same way: "to slow to v m/s", "to speed up to v m/s",
+  "to keep v m/s", "to change lane left / right" (joined with "and").
+- The reason is the affected agent's dominant metric: the largest positive contribution w_k·r_k of its learnt profile
+  at its best candidate (``LearntProfile.dominant_metric``): headway → "keeping its headway", collision → "safety",
+  fast → "speed", slow → "driving slowly", lane change → "its lane choice". Without a positive contribution the
+  sentence says so.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from simcars.envs.extraction import TimedAction
+from simcars.replay import RoadMap
+
+from .graph import CausalGraph, Link
+from .profiles import LearntProfile
+
+__all__ = ["METRIC_PHRASES", "explain_link", "explain_graph", "describe_change"]
+
+#: Speed-goal changes (m/s) below this count as keeping speed.
+SPEED_TOLERANCE = 0.5
+#: Reward metric → what an agent that weights it "prioritises".
+METRIC_PHRASES = {"headway": "keeping its headway", "collision": "safety", "fast": "speed", "slow": "driving slowly",
+                  "lane_change": "its lane choice"}
+
+
+def _speed(value: float) -> str:
+    return f"{round(float(value), 1):g} m/s"
+
+
+def _lane_move(previous: TimedAction, current: TimedAction, road_map: RoadMap | None) -> str | None:
+    """'left' / 'right' / 'to lane L' for a lane-goal change, None without one."""
+    if current.lane == previous.lane:
+        return None
+    if road_map is not None and previous.lane in road_map:
+        lane = road_map.lane(previous.lane)
+        if lane.left_id == current.lane:
+            return "left"
+        if lane.right_id == current.lane:
+            return "right"
+    return f"to lane {current.lane}"
+
+
+def describe_change(previous: TimedAction | None, current: TimedAction, road_map: RoadMap | None = None) -> dict:
+    """What changed from ``previous`` to ``current``: {"speed": "down" | "up" | "same", "lane": "left" | "right" |
+    "to lane L" | None, "value": current speed goal}."""
+    if previous is None:
+        return {"speed": "same", "lane": None, "value": float(current.speed)}
+    delta = current.speed - previous.speed
+    speed = "down" if delta <= -SPEED_TOLERANCE else "up" if delta >= SPEED_TOLERANCE else "same"
+    return {"speed": speed, "lane": _lane_move(previous, current, road_map), "value": float(current.speed)}
+
+
+def _cause_verb(change: dict) -> str:
+    parts = []
+    if change["speed"] == "down":
+        parts.append("braking")
+    elif change["speed"] == "up":
+        parts.append("accelerating")
+    lane = change["lane"]
+    if lane in ("left", "right"):
+        parts.append(f"changing lane {lane}")
+    elif lane is not None:
+        parts.append(f"moving {lane}")
+    return " and ".join(parts) if parts else "keeping speed"
+
+
+def _effect_phrase(change: dict) -> str:
+    parts = []
+    lane = change["lane"]
+    if lane in ("left", "right"):
+        parts.append(f"change lane {lane}")
+    elif lane is not None:
+        parts.append(f"move {lane}")
+    value = _speed(change["value"])
+    if change["speed"] == "down":
+        parts.append(f"slow to {value}")
+    elif change["speed"] == "up":
+        parts.append(f"speed up to {value}")
+    elif not parts:
+        parts.append(f"keep {value}")
+    return " and ".join(parts)
+
+
+def explain_link(cause_id: int, cause_actions: Sequence[TimedAction], cause_index: int, effect_id: int,
+                 effect_actions: Sequence[TimedAction], effect_index: int, profile: LearntProfile | None = None, *,
+                 road_map: RoadMap | None = None, frame_rate: float = 25.0, first_frame: int = 0) -> str:
+    """The sentence for the link (cause_id, cause_index) → (effect_id, effect_index) (module docstring); times in
+    seconds since ``first_frame`` (the recording's first frame number)."""
+    cause = cause_actions[cause_index]
+    cause_change = describe_change(cause_actions[cause_index - 1] if cause_index > 0 else None, cause, road_map)
+    effect = effect_actions[effect_index]
+    effect_change = describe_change(effect_actions[effect_index - 1] if effect_index > 0 else None, effect, road_map)
+    seconds = (cause.start_frame - first_frame) / frame_rate
+    sentence = (f"vehicle {cause_id} {_cause_verb(cause_change)} at {seconds:.1f} s caused vehicle {effect_id} to "
+                f"{_effect_phrase(effect_change)}")
+    metric = profile.dominant_metric if profile is not None else None
+    if metric is not None:
+        sentence += f", as vehicle {effect_id} prioritises {METRIC_PHRASES[metric]}"
+    elif profile is not None:
+        sentence += f", although no metric of vehicle {effect_id}'s learnt profile rewards its choice"
+    return sentence
+
+
+def explain_graph(graph: CausalGraph, profiles: Mapping[tuple[int, int], LearntProfile] | None = None, *,
+                  road_map: RoadMap | None = None) -> list[str]:
+    """One sentence per link of ``graph`` (in its link order); ``profiles`` maps (agent id, action index) to the
+    learnt profile of that affected action. Links without action indices (read from a published JSON) get a plain
+    agent-level sentence."""
+    profiles = profiles or {}
+    sentences = []
+    for link in graph.links:
+        sentences.append(_explain(link, graph, profiles, road_map))
+    return sentences
+
+
+def _explain(link: Link, graph: CausalGraph, profiles, road_map) -> str:
+    if link.cause_index is None or link.effect_index is None or link.cause_id not in graph.actions \
+            or link.effect_id not in graph.actions:
+        return f"vehicle {link.cause_id} caused an action of vehicle {link.effect_id}"
+    return explain_link(link.cause_id, graph.actions[link.cause_id], link.cause_index, link.effect_id,
+                        graph.actions[link.effect_id], link.effect_index,
+                        profiles.get((link.effect_id, link.effect_index)), road_map=road_map,
+                        frame_rate=graph.frame_rate, first_frame=graph.first_frame)

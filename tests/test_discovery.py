@@ -1,0 +1,162 @@
+"""Causal discovery (``simcars.analysis.discovery``) on the reference scene against the reference's outputs, the JSON,
+windows of a recording, and bad inputs.
+
+The reference (λ_a = 0) tests 24 action pairs and links {2→3, 2→1, 1→2}; at λ_a = 0.5 only {2→1}. We run the same
+loop and test the same 24 pairs. With ``WorldConfig.reference()`` (the reference's defects where reproducible):
+
+- agreeing exactly (both best actions, impact 0): 4.2→2.2, 3.2→2.2, 4.1→1.2, 3.2→1.2, 2.1→4.2, 1.2→4.2, 3.2→4.2
+  (7 pairs), and the factual best of 4 of the 10 affected actions: (1,1), (1,2), (2,2), (4,2) — the affected
+  actions whose fit is well conditioned and whose learnt profile lands on the same near-tie;
+- linked in both, with the same factual best but another counterfactual one: 1.2→2.2 (reference 0.405, ours 0.251)
+  and 2.1→1.2 (0.520 vs 0.450): the counterfactuals are crashes (the causing car keeps its old speed into the car
+  ahead / behind), and crash outcomes depend on the reference's contact-geometry defects (spec §12.4: an
+  out-of-bounds corner read, mixed corner indices), which cannot be reproduced;
+- differing because the learnt profile differs: the colliding candidates (216 of 513 rows for car 1 action 2) enter
+  every least-squares fit with outcomes we cannot reproduce, which moves the weights by ~1e-2 and so the argmax
+  among near-tied candidates for (1,3), (2,1), (3,2) and their pairs; and the degenerate fits (4,1), (3,1), (2,3)
+  where the reference's weights of ±1e11..1e12 are rounding noise (spec §6.3) and our deterministic solve picks
+  another lane (car 4: lane 2 like min-norm lstsq; the reference lane 1).
+- the reference's NaN impacts (3.2 with both best speeds 0) become finite here, because our profile for (3,2) picks
+  7.5 m/s.
+
+Agent level: at λ_a = 0 our links are the reference's {1: [2], 2: [1, 3]} (2→3 via 2.1→3.2 here, via 2.1→3.1 in the
+reference); at λ_a = 0.5 we find none (the reference's 2→1 at 0.520 is 0.450 here, see above).
+With the default config (defects fixed: −3260 N·m braking for the causing car, least-penetration contacts, exact
+trigonometry) the links are {2: [1]}; the pairs 2.1→4.2, 1.2→4.2, 3.2→4.2 and the profile of (1,1), (4,2) still
+agree with the reference.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from simcars.envs import WorldConfig
+from simcars.analysis.discovery import AnalysisConfig, analyse_scene, analyse_window
+from simcars.replay import ConfigError, Recording, SceneError, read_highd
+
+REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+STEM = "scene-1-2_follows_1-2_independent"
+META = json.loads((REFERENCE / "synthetic_scene" / "meta.json").read_text())
+AGENTS = [2, 1, 4, 3]            # the reference's processing order (its output lists agent 2 first)
+_ACTION = r"Speed = ([\d.]+) m/s @ ([\d.]+) s, Lane = (\d+) @ [\d.]+ s"
+AGREEING_PAIRS = [(4, 2, 2, 2), (3, 2, 2, 2), (4, 1, 1, 2), (3, 2, 1, 2), (2, 1, 4, 2), (1, 2, 4, 2), (3, 2, 4, 2)]
+
+
+@pytest.fixture(scope="module")
+def recording():
+    return read_highd(REFERENCE / "synthetic_scene", STEM)
+
+
+@pytest.fixture(scope="module")
+def reference_log():
+    text = (REFERENCE / "cpp_outputs" / "explanation_lambda0.log").read_text()
+    pairs = {}
+    for m in re.finditer(r"PAIR causing (\d+) action (\d+) .*?affected (\d+) action (\d+) .*?best_sim: " + _ACTION
+                         + r" \| best_alt: " + _ACTION + r".*?impact (\S+)", text):
+        g = m.groups()
+        pairs[tuple(int(v) for v in g[:4])] = ((float(g[4]), float(g[5]), int(g[6])),
+                                               (float(g[7]), float(g[8]), int(g[9])), float(g[10]))
+    best = {(int(m[0]), int(m[1])): (float(m[2]), float(m[3]), int(m[4]))
+            for m in re.findall(r"OBS affected (\d+) action (\d+) .*?best_sim: " + _ACTION, text)}
+    return pairs, best
+
+
+def reference_units(action) -> tuple[float, float, int]:
+    """(speed m/s, speed-goal time s in the reference's clock, reference lane id)."""
+    return float(action.speed), round((float(action.speed_frame) - 1) / 25.0, 6), int(action.lane) - 1
+
+
+@pytest.fixture(scope="module")
+def faithful(recording):
+    return analyse_scene(recording, AGENTS, AnalysisConfig(world=WorldConfig.reference()), meta=META)
+
+
+def test_the_same_pairs_are_tested(faithful, reference_log):
+    pairs, best = reference_log
+    assert len(pairs) == 24 and len(faithful.pairs) == 24
+    assert {(p.cause_id, p.cause_index, p.effect_id, p.effect_index) for p in faithful.pairs} == set(pairs)
+    assert set(faithful.profiles) == set(best)
+
+
+def test_well_conditioned_pairs_and_profiles_agree(faithful, reference_log):
+    pairs, best = reference_log
+    ours = {(p.cause_id, p.cause_index, p.effect_id, p.effect_index): p for p in faithful.pairs}
+    for key in AGREEING_PAIRS:
+        factual, counter, impact = pairs[key]
+        assert reference_units(ours[key].factual_best) == factual, key
+        assert reference_units(ours[key].counterfactual_best) == counter, key
+        assert ours[key].impact == impact == 0.0
+    for key in [(1, 1), (1, 2), (2, 2), (4, 2)]:
+        assert reference_units(faithful.profiles[key].best_action) == best[key], key
+    for key in [(1, 2, 2, 2), (2, 1, 1, 2)]:            # linked in both, same factual best
+        assert ours[key].linked and reference_units(ours[key].factual_best) == pairs[key][0]
+    # the degenerate car 4 action 1: min-norm picks lane 2 where Eigen's noise picks lane 1 (spec §6.3)
+    assert reference_units(faithful.profiles[(4, 1)].best_action) == (15.0, 15.0, 2)
+    assert sorted(faithful.profiles[(4, 1)].dropped) == ["collision", "headway"]
+
+
+def test_links_against_the_published_outputs(recording, faithful):
+    reference_0 = json.loads((REFERENCE / "cpp_outputs" / "output_lambda0.json").read_text())["causal_links"]
+    assert faithful.links == {int(k): sorted(v) for k, v in reference_0.items()}
+    half = analyse_scene(recording, AGENTS, AnalysisConfig(threshold=0.5, world=WorldConfig.reference()), meta=META)
+    assert half.links == {}                                 # reference {2: [1]}: impact 0.520 there, 0.450 here
+    assert [p.impact for p in half.pairs] == [p.impact for p in faithful.pairs]
+    assert len(faithful.explanations) == len(faithful.graph) == 5
+
+
+def test_default_config(recording, reference_log):
+    pairs, best = reference_log
+    analysis = analyse_scene(recording, AGENTS, meta=META)
+    assert analysis.links == {2: [1]}
+    ours = {(p.cause_id, p.cause_index, p.effect_id, p.effect_index): p for p in analysis.pairs}
+    for key in [(2, 1, 4, 2), (1, 2, 4, 2), (3, 2, 4, 2)]:
+        assert reference_units(ours[key].factual_best) == pairs[key][0]
+        assert ours[key].impact == 0.0
+    for key in [(1, 1), (4, 2)]:
+        assert reference_units(analysis.profiles[key].best_action) == best[key]
+    assert analysis.explanations[0] == ("vehicle 2 braking at 5.2 s caused vehicle 1 to speed up to 26 m/s, as "
+                                        "vehicle 1 prioritises safety")
+    timing = analysis.timing
+    assert set(timing) == {"extraction", "learning", "twin_worlds", "total"}
+    assert timing["total"] >= timing["extraction"] + timing["learning"] + timing["twin_worlds"] - 1e-6
+    data = json.loads(analysis.to_json())
+    assert list(data)[:6] == ["scene_id", "convoy_head_id", "convoy_tail_id", "independent_ids", "causal_links",
+                              "time_elapsed_in_microseconds"]
+    assert data["causal_links"] == {"2": [1]} and data["time_elapsed_in_microseconds"] > 0
+    assert data["twin"] == "asymmetric" and data["threshold"] == 0.0 and len(data["profiles"]) == 10
+
+
+def test_windows_are_deterministic(recording):
+    config = AnalysisConfig(twin="symmetric")
+    first = analyse_window(recording, 200, 420, config=config)
+    second = analyse_window(recording, 200, 420, config=config)
+    assert first.agent_ids == (1, 2, 3, 4)
+    assert first.to_json(include_time=False) == second.to_json(include_time=False)
+    data = json.loads(first.to_json(include_time=False))
+    assert "scene_id" not in data and data["time_elapsed_in_microseconds"] == 0
+    only = analyse_window(recording, 200, 420, agent_ids=[1, 2], config=config)
+    assert only.agent_ids == (1, 2)
+
+
+def test_bad_inputs(recording):
+    with pytest.raises(SceneError, match=r"no track\(s\) \[7\]"):
+        analyse_scene(recording, [1, 2, 7])
+    with pytest.raises(SceneError, match="distinct"):
+        analyse_scene(recording, [1, 1])
+    with pytest.raises(ConfigError, match="threshold"):
+        AnalysisConfig(threshold=-0.1)
+    with pytest.raises(ConfigError, match="twin"):
+        AnalysisConfig(twin="both")
+    with pytest.raises(ConfigError, match="unknown"):
+        AnalysisConfig().replace(lambda_a=0.2)
+    with pytest.raises(SceneError, match="empty window"):
+        analyse_window(recording, 300, 200)
+    with pytest.raises(SceneError, match="empty window"):
+        analyse_window(recording, 600, 700)
+    late = Recording(recording.meta, [recording.track(1), recording.track(3).between(400, 500)], recording.road_map)
+    with pytest.raises(SceneError, match=r"agents \[3\] are not recorded in frames 1..300"):
+        analyse_window(late, 1, 300, agent_ids=[1, 3])
