@@ -7,12 +7,17 @@ is not timed (as the published ``time_elapsed_in_microseconds``). Per scene: the
 over scenes: median and mean of the totals. Issue 5's target is a median ≤ 1 s per built-in scene (the reference
 needs ~146 s per real highD scene).
 
-Where the time goes (measured; see the README's performance table): almost all of it is in ``World.step`` during
-the batched candidate rollouts — per step the World evaluates contacts and headways for every ordered body pair
-(N² per world, N ≈ 30–67 bodies, B·K ≈ 100–700 worlds) although only 1–4 bodies per world are simulated, and the
-dynamics, lane containment and bookkeeping for all B × N bodies although the recorded ones are identical in every
-world. The fixed per-step cost of a World (~0.25 ms at B = 1) times the ~2,000–4,000 sequential steps per scene
-(Σ horizons + pre-rolls from the causes' action starts) sets a floor of ~1 s even for tiny worlds.
+Where the time goes (measured on one quiet core, 9 built-in scenes): median 21.5 s per scene (mean 30.6 s; 8.6–65.6
+s), learning ~45 % and twin worlds ~55 %, extraction ~2 ms; a scene is 7–12 affected actions, 11–31 tested pairs,
+0.3–0.8 M candidate world-steps (worlds × candidates × horizon frames) plus ~1,000–1,800 pre-roll frames. Two
+thirds of the CPU is ``World.step``'s environment: contacts and headways for every ordered body pair of every world
+(N² per world, N ≈ 20–60 bodies after the verified restriction of ``twins``, B·K ≈ 100–700 worlds) although only 1–3
+bodies per world are simulated — and 60 % of that is the oriented-box test of near pairs, mostly *recorded* cars
+side by side in adjacent lanes (centres closer than the sum of half diagonals), re-tested in each of the B worlds.
+Prototyped World changes (pair terms only for rows of simulated bodies; dynamics only for simulated columns) give
+identical results and a median of 8.5 s; what remains is per-world work on recorded bodies (loading their log, lane
+containment, cos/sin, drag: ~world-steps × N), which a World that keeps recorded bodies once (not per world) would
+remove — see the report of issue 5.
 """
 
 from __future__ import annotations
