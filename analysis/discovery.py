@@ -31,7 +31,7 @@ from simcars.replay import ConfigError, Recording, SceneError
 
 from .explain import explain_graph
 from .graph import CausalGraph, Link
-from .profiles import LearntProfile, RecordedTimeline, action_horizon
+from .profiles import LearntProfile, action_horizon
 from .twins import TWIN_FORMS, AffectedAction, PairResult, affected_action, causing_action, run_twin_tests
 
 __all__ = ["AnalysisConfig", "SceneAnalysis", "analyse_scene", "analyse_window"]
@@ -297,15 +297,11 @@ def _discover(recording: Recording, agents: tuple[int, ...], required: set[int],
             causes = [c for c in (causing_action(recording, other, actions[other], t_a)
                                   for other in usable if other != effect) if c is not None]
             affected.append(affected_action(recording, effect, actions[effect], index, causes))
-    if affected:
-        observed = sorted({a.agent_id for a in affected})
-        timeline = RecordedTimeline(recording, min(a.start_frame for a in affected),
-                                    max(a.end_frame for a in affected), config=config.world, observed_ids=observed)
     learning += time.perf_counter() - extracted
     results = {}
     for group in _share_groups(affected):
         found, spent = run_twin_tests(recording, group, threshold=config.threshold, twin=config.twin,
-                                      config=config.world, timeline=timeline)
+                                      config=config.world)
         results.update(found)
         learning += spent["learning"]
         twin_worlds += spent["twin_worlds"]

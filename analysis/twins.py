@@ -18,8 +18,8 @@ Two twin forms (DESIGN.md "Fidelity"):
 
 Batching (``TwinSweep``): all affected actions of a scene share ONE World, stepped once per frame from the earliest
 t_c: world 0 the recorded world (learning, and the asymmetric factual world), one world per distinct intervention
-(counterfactual, and for the symmetric form factual) — an intervention's world does not depend on the affected
-action — and, from each affected action's t_a to t_a + H, its candidates: world 0 cloned per candidate, with the
+(counterfactual, and for the symmetric form factual) from its t_c to the last t_a that needs it — an intervention's
+world does not depend on the affected action — and, from each affected action's t_a to t_a + H, its candidates: world 0 cloned per candidate, with the
 twin worlds' candidates *forked* from them only when A comes within contact reach of the cause (until then they
 are the same simulation; ``TwinSweep``). The profile W is learnt from world 0's candidates (``profiles``) and
 scores every world. (In world 0 nothing is intervened, so its state at t_a equals a World built at t_a.)
@@ -194,9 +194,10 @@ class TwinSweep:
     """Every candidate of several affected actions in all their twin worlds, in ONE World stepped once per frame
     (module docstring, "Batching").
 
-    The World starts at the earliest t_c (or t_a) with world 0 the recorded world and one world per distinct
-    intervention of the causes (an intervention's world does not depend on the affected action: everyone else
-    replays the log). At an affected action's t_a its worlds join: world 0 cloned per candidate, and per cause a
+    The World starts at the earliest t_c (or t_a) with world 0 the recorded world; each distinct intervention of
+    the causes gets its world at its t_c — world 0 cloned, since until t_c nothing differs — and keeps it until
+    the last affected action that needs it has started (an intervention's world does not depend on the affected
+    action: everyone else replays the log). At an affected action's t_a its worlds join: world 0 cloned per candidate, and per cause a
     *carrier* — the intervention's world with A removed. Candidate k of a twin world w follows candidate k of
     world 0 exactly as long as A stays out of contact reach (sum of the half diagonals) of C — C's simulated box in
     the carrier and C's recorded box in world 0 — since only contacts couple A to C before the outcome is read;
@@ -221,15 +222,15 @@ class TwinSweep:
         pool = recording.track_ids if body_pool is None else tuple(int(i) for i in body_pool)
         self.bodies = tuple(sorted({int(i) for i in pool if recording.track(i).last_frame >= first
                                     and recording.track(i).first_frame <= last} | set(simulated)))
-        world = World.from_recording(recording, first, simulated, last_frame=last, config=config,
-                                     replayed=[i for i in self.bodies if i not in simulated])
-        keys = sorted({key for c in causes for key in self._keys(c)})
-        self._row = {key: 1 + n for n, key in enumerate(keys)}
-        self.world = world.clone(1 + len(keys))
-        for (agent, index, variant), row in self._row.items():
-            cause = next(c for c in causes if (c.agent_id, c.index) == (agent, index))
-            action = cause.previous if variant == "counterfactual" else cause.action
-            self.world.do(agent, action.action, cause.start_frame, worlds=[row], causing=True)
+        self.world = World.from_recording(recording, first, simulated, last_frame=last, config=config,
+                                          replayed=[i for i in self.bodies if i not in simulated])
+        self._interventions: dict[tuple[int, int, str], tuple[CausingAction, int]] = {}   # key → (cause, last t_a)
+        for a in affected:
+            for cause in a.causes:
+                for key in self._keys(cause):
+                    known = self._interventions.get(key, (cause, a.start_frame))[1]
+                    self._interventions[key] = (cause, max(known, a.start_frame))
+        self._row: dict[tuple[int, int, str], int] = {}          # intervention → its row in the World, while alive
 
     def _keys(self, cause: CausingAction) -> list[tuple[int, int, str]]:
         variants = ("counterfactual", "factual") if self.twin == "symmetric" else ("counterfactual",)
@@ -247,12 +248,30 @@ class TwinSweep:
             for job in [j for j in live if j.affected.end_frame == frame]:
                 plans[job.affected.key] = (self._finish(job), job.world_steps)
                 live.remove(job)
-                self._drop(job, live)
+                self._drop(job.rows, live)
+            self._intervene(frame)
             while waiting and waiting[0].start_frame == frame:
                 live.append(self._start(waiting.pop(0)))
+            expired = [key for key, (_, last_use) in self._interventions.items() if last_use == frame]
+            if expired:
+                self._drop(np.array([self._row.pop(key) for key in expired]), live)
             if waiting or live:
                 self._advance(live)
         return plans
+
+    def _intervene(self, frame: int) -> None:
+        """Add the worlds of the interventions starting at ``frame``: until t_c an intervention's world is world 0
+        (the recorded world), so it is world 0 cloned and intervened on at t_c."""
+        starting = [(key, cause) for key, (cause, _) in self._interventions.items() if cause.start_frame == frame]
+        if not starting:
+            return
+        worlds = self.world.select([0]).clone(len(starting))
+        for row, ((_, _, variant), cause) in enumerate(starting):
+            action = cause.previous if variant == "counterfactual" else cause.action
+            worlds.do(cause.agent_id, action.action, frame, worlds=[row], causing=True)
+        for row, (key, _) in enumerate(starting):
+            self._row[key] = self.world.batch_size + row
+        self.world = self.world.join(worlds)
 
     def _start(self, affected: AffectedAction) -> _Job:
         frame, agent = affected.start_frame, affected.agent_id
@@ -350,15 +369,17 @@ class TwinSweep:
         outcome = Outcome(*(shaped[name] for name in fields), body_ids=np.array([agent]), frame=self.world.frame)
         return Plan(job.candidates, outcome, reward_features(outcome, RewardProfile()), None, None)
 
-    def _drop(self, job: _Job, live: list[_Job]) -> None:
-        """Remove a finished job's worlds and renumber the others'."""
-        keep = np.setdiff1d(np.arange(self.world.batch_size), job.rows)
+    def _drop(self, rows: np.ndarray, live: list[_Job]) -> None:
+        """Remove worlds ``rows`` (a finished job's, or interventions no action needs any more) and renumber the
+        rows of the live jobs and interventions."""
+        keep = np.setdiff1d(np.arange(self.world.batch_size), rows)
         self.world = self.world.select(keep)
-        renumber = np.full(len(keep) + len(job.rows), -1, dtype=np.int64)
+        renumber = np.full(len(keep) + len(rows), -1, dtype=np.int64)
         renumber[keep] = np.arange(len(keep))
         for other in live:
             other.base, other.carriers, other.forks = (renumber[r] for r in (other.base, other.carriers,
                                                                               other.forks))
+        self._row = {key: int(renumber[row]) for key, row in self._row.items()}
 
 
 def affected_action(recording: Recording, agent_id: int, actions: Sequence[TimedAction], index: int,
@@ -385,8 +406,8 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
                    body_pool: Sequence[int] | None = None) -> tuple[dict[tuple[int, int], AffectedResult], dict]:
     """Learn the profile of every affected action and run the twin test of each of its causes, all in one
     TwinSweep. Returns ((agent, index) → AffectedResult, timing {"learning", "twin_worlds"} in seconds: the
-    sweep's wall time split by candidate world-steps — world 0's candidates count as learning — plus the fits
-    and the scoring).
+    sweep's wall time split by candidate world-steps — world 0's candidates count as learning — plus the observed
+    outcomes, the fits and the scoring).
 
     Args:
         threshold: λ_a ≥ 0.  twin: one of TWIN_FORMS.  config: WorldConfig.
@@ -399,17 +420,18 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
     if not (isinstance(threshold, (int, float)) and threshold >= 0):
         raise ConfigError(f"the link threshold λ_a must be a number >= 0, got {threshold!r}")
     config = WorldConfig() if config is None else config
+    tic = time.perf_counter()
     if timeline is None:
         timeline = RecordedTimeline(recording, min(a.start_frame for a in affected),
                                     max(a.end_frame for a in affected), body_pool, config,
                                     observed_ids=sorted({a.agent_id for a in affected}))
-    tic = time.perf_counter()
+    observed = time.perf_counter()
     sweep = TwinSweep(recording, affected, twin, config, body_pool)
     plans = sweep.run()
-    swept = time.perf_counter() - tic
+    swept = time.perf_counter() - observed
     total_steps = sum(steps for _, steps in plans.values())
     learning_steps = sum(len(plan.candidates) * a.horizon for a in affected for plan in [plans[a.key][0]])
-    timing = {"learning": swept * learning_steps / max(total_steps, 1)}
+    timing = {"learning": observed - tic + swept * learning_steps / max(total_steps, 1)}
     timing["twin_worlds"] = swept - timing["learning"]
     rate = recording.meta.frame_rate
     results = {}
