@@ -115,7 +115,8 @@ def test_registry_names_each_baseline_and_its_variable():
     from simcars.analysis.baselines import BASELINES
 
     assert {name: variable for name, (_, variable) in BASELINES.items()} == {"granger": "a", "pcmci": "a",
-                                                                             "dynotears": "v", "random": "v"}
+                                                                             "timino": "a", "dynotears": "v",
+                                                                             "random": "v"}
     assert BASELINES["granger"][0] is granger
 
 

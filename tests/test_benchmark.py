@@ -22,7 +22,7 @@ def test_every_method_and_setting_is_scored_on_the_same_scenes(run):
     settings = {(row["method"], row["threshold"]) for row in report["rows"]}
     for twin in ("asymmetric", "symmetric"):
         assert {(f"SimCARS {twin}", t) for t in THRESHOLDS} <= settings
-    for name in ("granger", "pcmci"):
+    for name in ("granger", "pcmci", "timino"):
         assert {(name, alpha) for alpha in ALPHAS} <= settings
     assert ("dynotears", None) in settings and ("random", None) in settings
     assert all(row["scenes"] == 2 for row in report["rows"])

@@ -3,7 +3,9 @@
 
 Every baseline is a function ``(data, names, *, max_lag, alpha, seed) -> list[(cause, effect)]``: ``data`` a (T, V)
 float array (one column per variable, frames in order), ``names`` the V column names; it returns the directed
-summary edges between distinct variables (no self-loops).
+summary edges between distinct variables (no self-loops). The baselines: ``granger`` (multivariate Granger
+causality), ``pcmci`` (PCMCI with partial correlations), ``timino`` (TiMINo's DAG search, linear, our own
+implementation), ``dynotears`` and ``random``.
 
 ``BASELINES`` maps a name to (function, variable suffix of the series it runs on). It is built on first access, so
 that ``series`` and ``scoring`` do not load statsmodels and tigramite (the ``benchmark`` extra).
@@ -15,12 +17,13 @@ __all__ = ["BASELINES"]
 
 
 def _registry() -> dict:
-    from . import dynotears, granger, pcmci, random_graph
+    from . import dynotears, granger, pcmci, random_graph, timino
 
     # the variables of the published comparison (spec/datasets.md §7): ``a`` acceleration, ``v`` velocity
     return {
         "granger": (granger.granger, "a"),
         "pcmci": (pcmci.pcmci, "a"),
+        "timino": (timino.timino, "a"),
         "dynotears": (dynotears.dynotears, "v"),
         "random": (random_graph.random_graph, "v"),
     }
