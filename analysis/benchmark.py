@@ -3,7 +3,9 @@
 1. Data: highD recordings of 10 minutes from ``simcars generate`` (seeds seed, seed + 1, …; recording ids 1, 2, …)
    until the published convoy extraction (``simcars scenes``) yields ``scenes`` scenes; the first ``scenes`` (in
    recording and extraction order) are used, with their trimmed recordings and baseline series (``a``, ``v``).
-2. SimCARS: ``simcars analyse`` on every scene, both twin forms, λ_a ∈ THRESHOLDS (one run of the twin worlds).
+2. SimCARS: ``simcars analyse`` on every scene, both twin forms, λ_a ∈ THRESHOLDS (one run of the twin worlds);
+   SimCARS v1 (``simcars analyse --method v1``, its own kinematic simulator) at every λ of V1_THRESHOLDS (one run),
+   scored per variant: reward and hybrid at every λ, agency (independent of λ) once.
 3. Baselines (``simcars.analysis.baselines``): each on the variable of the published runs, max lag 25 frames, at
    every α of ALPHAS (the α-free ones once); their edges between agents become per-scene result files in the
    published schema, so both methods go through the same evaluators.
@@ -30,10 +32,12 @@ from simcars.replay.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["THRESHOLDS", "ALPHAS", "convoy_data", "convoy_benchmark", "format_report"]
+__all__ = ["THRESHOLDS", "V1_THRESHOLDS", "ALPHAS", "convoy_data", "convoy_benchmark", "format_report"]
 
 #: λ_a of the SimCARS sweep.
 THRESHOLDS = tuple(round(0.1 * k, 1) for k in range(11))
+#: λ of the SimCARS v1 sweep: the 2023 paper's grid (which holds the 2025 re-run's 0.1 … 1.0).
+V1_THRESHOLDS = (0.0, 0.01, 0.05, *THRESHOLDS[1:])
 #: Significance levels of the baselines that have one.
 ALPHAS = (0.01, 0.05, 0.1)
 #: Seconds of each generated recording.
@@ -90,13 +94,20 @@ def _simcars_settings(out: Path, jobs: int = 1, progress: bool = False):
     return RunSettings(out / "simcars", THRESHOLDS, TWIN_FORMS, jobs, progress=progress)
 
 
-def _simcars(meta_paths: Sequence[Path], out: Path, jobs: int, progress: bool) -> None:
+def _v1_settings(out: Path, jobs: int = 1, progress: bool = False):
+    from simcars.analysis.engine import TWIN_FORMS, RunSettings
+
+    # v1 has no twin worlds: one (unused) twin form keeps the engine's output layout of a single form
+    return RunSettings(out / "simcars_v1", V1_THRESHOLDS, TWIN_FORMS[-1:], jobs, progress=progress)
+
+
+def _simcars(meta_paths: Sequence[Path], settings, analyse, name: str) -> None:
+    """``name`` (SimCARS or SimCARS v1: ``analyse``) on every scene, as ``settings`` say."""
     from simcars.analysis import engine
 
-    settings = _simcars_settings(out, jobs, progress)
-    report = engine.run(engine.scene_tasks(meta_paths), settings, engine.analyse_with_core)
+    report = engine.run(engine.scene_tasks(meta_paths), settings, analyse)
     if report.failed:
-        raise ConfigError(f"{len(report.failed)} scenes failed in the SimCARS run; see "
+        raise ConfigError(f"{len(report.failed)} scenes failed in the {name} run; see "
                           f"{settings.out_dir / 'failures.json'}")
 
 
@@ -149,13 +160,14 @@ def _method_label(name: str, alpha: float | None) -> str:
     return name if alpha is None else f"{name}_alpha_{alpha:g}"
 
 
-def _score_folder(files: Sequence[Path], method: str, setting: str, threshold: float | None) -> dict:
-    """Both evaluators over one folder of per-scene results: the pooled clean counts and the per-scene adjacent
-    protocol (macro means), plus seconds per scene."""
+def _score_folder(files: Sequence[Path], method: str, setting: str, threshold: float | None,
+                  field: str = "causal_links") -> dict:
+    """Both evaluators over one folder of per-scene results (links of ``field``): the pooled clean counts and the
+    per-scene adjacent protocol (macro means), plus seconds per scene."""
     from simcars.analysis.baselines.scoring import aggregate, score_scene
     from simcars.analysis.evaluation import evaluate, read_scene_links
 
-    scenes = [read_scene_links(path) for path in files]
+    scenes = [read_scene_links(path, field) for path in files]
     pooled = evaluate(scenes).counts
     adjacent = aggregate([score_scene(*_agent_edges(scene)) for scene in scenes])["adjacent"]
     return {"method": method, "setting": setting, "threshold": threshold, "scenes": len(scenes),
@@ -178,13 +190,18 @@ def convoy_benchmark(scenes: int = 100, seed: int = 0, out: str | Path = "benchm
                      progress: bool = True, recording_seconds: float = RECORDING_SECONDS) -> dict:
     """Run the benchmark (module docstring) into ``out`` with ``jobs`` processes; returns the report (also
     ``out/report.json``)."""
+    from simcars.analysis import engine
+    from simcars.analysis.v1 import v1_analysis_function
+
     _require_extra()
     out = Path(out)
     tic = time.perf_counter()
     meta_paths = convoy_data(scenes, seed, out, recording_seconds)
     generated = time.perf_counter()
-    _simcars(meta_paths, out, jobs, progress)
+    _simcars(meta_paths, _simcars_settings(out, jobs, progress), engine.analyse_with_core, "SimCARS")
     analysed = time.perf_counter()
+    _simcars(meta_paths, _v1_settings(out, jobs, progress), v1_analysis_function(), "SimCARS v1")
+    analysed_v1 = time.perf_counter()
     _baselines(meta_paths, out, seed, jobs)
     done = time.perf_counter()
     names = [path.name for path in meta_paths]
@@ -194,17 +211,35 @@ def convoy_benchmark(scenes: int = 100, seed: int = 0, out: str | Path = "benchm
         for threshold in settings.thresholds:
             rows.append(_score_folder([settings.output_path(path.stem, twin, threshold) for path in meta_paths],
                                       f"SimCARS {twin}", f"λ_a = {threshold:g}", threshold))
+    rows += _v1_rows(meta_paths, out)
     for folder in sorted((out / "baselines").iterdir()):
         method, _, alpha = folder.name.partition("_alpha_")
         rows.append(_score_folder([folder / n for n in names], method, f"α = {alpha}" if alpha else "",
                                   float(alpha) if alpha else None))
     report = {"scenes": len(meta_paths), "seed": seed, "rows": rows, "best": _best(rows),
               "wall_seconds": {"data": generated - tic, "simcars": analysed - generated,
-                               "baselines": done - analysed, "total": done - tic}}
+                               "simcars_v1": analysed_v1 - analysed, "baselines": done - analysed_v1,
+                               "total": done - tic}}
     write_text_atomic(out / "report.json", json.dumps(report, indent=1) + "\n")
     write_text_atomic(out / "report.md", format_report(report))
     _figures(report, out)
     return report
+
+
+def _v1_rows(meta_paths: Sequence[Path], out: Path) -> list[dict]:
+    """Rows of SimCARS v1: reward and hybrid at every λ, agency once (it does not depend on λ)."""
+    from simcars.analysis.v1 import LINK_FIELDS
+
+    settings = _v1_settings(out)
+    twin = settings.twins[0]
+    rows = []
+    for variant, field in LINK_FIELDS.items():
+        sweep = V1_THRESHOLDS[:1] if variant == "agency" else V1_THRESHOLDS     # agency: the same links at every λ
+        for threshold in sweep:
+            files = [settings.output_path(path.stem, twin, threshold) for path in meta_paths]
+            setting, value = ("any λ", None) if variant == "agency" else (f"λ = {threshold:g}", threshold)
+            rows.append(_score_folder(files, f"SimCARS v1 {variant}", setting, value, field))
+    return rows
 
 
 def _best(rows: list[dict]) -> list[dict]:
@@ -235,8 +270,8 @@ def format_report(report: dict) -> str:
         lines.append(f"| {row['method']} | {row['setting']} | {p['tp']} | {p['fp']} | {p['fn']} | {p['tn']} | "
                      f"{p['precision']:.3f} | {p['recall']:.3f} | {p['fallout']:.4f} | {p['f1']:.3f} |")
     wall = report["wall_seconds"]
-    lines += ["", f"Wall time: data {wall['data']:.0f} s, SimCARS {wall['simcars']:.0f} s, baselines "
-                  f"{wall['baselines']:.0f} s, total {wall['total']:.0f} s."]
+    lines += ["", f"Wall time: data {wall['data']:.0f} s, SimCARS {wall['simcars']:.0f} s, SimCARS v1 "
+                  f"{wall['simcars_v1']:.0f} s, baselines {wall['baselines']:.0f} s, total {wall['total']:.0f} s."]
     return "\n".join(lines) + "\n"
 
 

@@ -1,4 +1,5 @@
-"""The ``simcars`` command line: generate synthetic recordings, extract convoy scenes, analyse them, evaluate.
+"""The ``simcars`` command line: generate synthetic recordings, extract convoy scenes, analyse them, evaluate,
+render videos.
 
 Every command reports bad input as one ``simcars: error: ...`` line naming the file, column or option, and
 exits with status 2; nothing already written is lost (outputs are written atomically).
@@ -117,6 +118,14 @@ def _agent_list(text: str | None) -> list[int] | None:
     return ids
 
 
+def _recording_argument(text: str) -> tuple[str, str]:
+    """(folder, recording id or prefix) of ``--recording DIR:ID``."""
+    directory, sep, recording = text.rpartition(":")
+    if not sep or not directory or not recording:
+        raise ConfigError(f"--recording must be DIR:ID (e.g. highD/data:5), got {text!r}")
+    return directory, recording
+
+
 def _analysis_tasks(args: argparse.Namespace):
     """(tasks, preloaded recordings) of the analyse arguments; ConfigError / SceneError for bad ones."""
     from simcars.analysis.engine import scene_tasks, split_window, window_task
@@ -140,9 +149,7 @@ def _analysis_tasks(args: argparse.Namespace):
     if args.scenes:
         return scene_tasks(_scene_meta_paths(args.scenes), args.trimmed_dir, args.dataset, args.map), {}
     if args.recording:
-        directory, sep, recording = args.recording.rpartition(":")
-        if not sep or not directory or not recording:
-            raise ConfigError(f"--recording must be DIR:ID (e.g. highD/data:5), got {args.recording!r}")
+        directory, recording = _recording_argument(args.recording)
     else:
         if args.recording_id is None:
             raise ConfigError("--data-dir needs --recording-id N")
@@ -159,13 +166,11 @@ def _analyse(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from simcars.analysis import engine
-    from simcars.analysis.engine import TWIN_FORMS, RunSettings, report_line, run
+    from simcars.analysis.engine import RunSettings, report_line, run
 
-    from simcars.analysis.discovery import AnalysisConfig
-
-    defaults = AnalysisConfig()
-    twins = TWIN_FORMS if args.twin == "both" else (args.twin or defaults.twin,)
-    thresholds = args.threshold if args.threshold else [defaults.threshold]
+    twins, thresholds, analyse = _method(args)
+    if args.figures:
+        analyse = _with_figures(args)
     if args.jobs is not None and args.jobs < 0:
         raise ConfigError(f"--jobs must be >= 0 (0: one per CPU), got {args.jobs}")
     if args.engine == "ray":  # None or 0: as many at a time as the cluster's CPUs
@@ -188,9 +193,9 @@ def _analyse(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path(temporary)
         settings = RunSettings(out, tuple(thresholds), twins, jobs, args.force, progress=not args.quiet,
                                include_time=not args.no_time, engine=args.engine, address=args.address)
-        report = run(tasks, settings, engine.analyse_with_core, preloaded=preloaded, on_outcome=report_failure)
+        report = run(tasks, settings, analyse, preloaded=preloaded, on_outcome=report_failure)
         if args.demo:
-            _print_demo(report)
+            _print_demo(report) if args.method == "v2" else _print_v1_demo(report)
         elif not args.quiet:
             print(f"analysed {_count(len(report.analysed), 'scene')}, skipped {len(report.skipped)} already "
                   f"analysed, {len(report.failed)} failed -> {out}")
@@ -200,6 +205,44 @@ def _analyse(args: argparse.Namespace) -> int:
               f"{out / 'failures.json'}{kept}", file=sys.stderr)
         return 1
     return 0
+
+
+def _method(args: argparse.Namespace):
+    """(twin forms, thresholds, analysis function) of ``--method`` and its options; ConfigError for an option of
+    the other method or, for v1, a recording window."""
+    from simcars.analysis.engine import TWIN_FORMS, analyse_with_core
+
+    if args.method == "v1":
+        from simcars.analysis.v1 import V1Config, v1_analysis_function
+        from simcars.analysis.v1.config import DEFAULT_THRESHOLD
+
+        if args.twin is not None:
+            raise ConfigError("--twin only applies to --method v2 (SimCARS v1 has no twin worlds)")
+        if not (args.scenes or args.demo):
+            raise ConfigError("--method v1 analyses convoy scenes: give --scenes GLOB or --demo")
+        # v1 has no twin worlds: one (unused) twin form keeps the engine's output layout of a single form
+        return (TWIN_FORMS[-1],), args.threshold or [DEFAULT_THRESHOLD], v1_analysis_function(
+            V1Config(uniform_ttc=args.uniform_ttc))
+    if args.uniform_ttc:
+        raise ConfigError("--uniform-ttc only applies to --method v1")
+    from simcars.analysis.discovery import AnalysisConfig
+
+    defaults = AnalysisConfig()
+    twins = TWIN_FORMS if args.twin == "both" else (args.twin or defaults.twin,)
+    return twins, args.threshold or [defaults.threshold], analyse_with_core
+
+
+def _with_figures(args: argparse.Namespace):
+    """The analysis function of ``--figures``: the core's, drawing the figures of every link."""
+    import functools
+
+    from simcars.analysis.engine import analyse_with_core
+    from simcars.analysis.figures import require_matplotlib
+
+    if args.method != "v2":
+        raise ConfigError("--figures only applies to --method v2 (the figures show its twin worlds)")
+    require_matplotlib()
+    return functools.partial(analyse_with_core, figures=True)
 
 
 def _count(number: int, noun: str) -> str:
@@ -228,6 +271,23 @@ def _print_demo(report) -> None:
             print(summary_line(evaluate(scenes)))
 
 
+def _print_v1_demo(report) -> None:
+    from simcars.analysis.evaluation import evaluate, read_scene_links, summary_line
+    from simcars.analysis.v1 import LINK_FIELDS
+
+    settings = report.settings
+    for twin, threshold, _ in settings.output_folders():
+        print(f"SimCARS v1, λ = {threshold:g}")
+        paths = [settings.output_path(o.task.name, twin, threshold) for o in report.outcomes if not o.failed]
+        for path in paths:
+            document = json.loads(path.read_text(encoding="utf-8"))
+            links = "; ".join(f"{variant} {document[field]}" for variant, field in LINK_FIELDS.items())
+            print(f"  {path.stem}: {links}")
+        for variant, field in LINK_FIELDS.items():
+            if paths:
+                print(summary_line(evaluate([read_scene_links(p, field) for p in paths], label=variant)))
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from simcars.analysis.evaluation import evaluate_paths, format_report
 
@@ -236,6 +296,52 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(format_report(report))
     if args.out:
         write_text_atomic(args.out, json.dumps(report.to_json(), indent=2, ensure_ascii=False) + "\n")
+    return 0
+
+
+def _render_source(args: argparse.Namespace):
+    """(recording, first frame, last frame, agent ids) of the render arguments; ConfigError / SceneError for bad
+    ones."""
+    from simcars.analysis.engine import load_task, scene_tasks, window_task
+    from simcars.analysis.video import recording_window
+
+    if (args.scene is None) == (args.recording is None):
+        raise ConfigError("give exactly one of --scene META_JSON or --recording DIR:ID")
+    if args.scene is not None:
+        recording, meta = load_task(scene_tasks([args.scene], dataset=args.dataset, map_path=args.map)[0])
+        first, last = recording.frame_range
+        return (recording, first if args.start is None else args.start, last if args.end is None else args.end,
+                meta.agent_ids)
+    directory, recording = _recording_argument(args.recording)
+    task, full = window_task(directory, recording, args.start, args.end, dataset=args.dataset, map_path=args.map)
+    window = recording_window(full, task.first_frame, task.last_frame)     # what analyse reads of it
+    return window, *window.frame_range, ()
+
+
+def _counterfactual(text: str | None):
+    from simcars.analysis.video import Counterfactual
+
+    if text is None:
+        return None
+    cause, sep, index = text.partition(":")
+    try:
+        if sep:
+            return Counterfactual(int(cause), int(index))
+    except ValueError:
+        pass
+    raise ConfigError(f"--counterfactual must be CAUSE_ID:ACTION_INDEX (track id and action index, e.g. 195:1), "
+                      f"got {text!r}")
+
+
+def _render(args: argparse.Namespace) -> int:
+    from simcars.analysis.video import render_video
+
+    counterfactual = _counterfactual(args.counterfactual)
+    recording, first, last, agents = _render_source(args)
+    path, count = render_video(recording, first, last, args.out, fps=args.fps, agent_ids=agents,
+                               counterfactual=counterfactual)
+    if not args.quiet:
+        print(f"rendered frames {first}..{last} as {_count(count, 'video frame')} -> {path}")
     return 0
 
 
@@ -289,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
         "benchmark", help="SimCARS against causal-discovery baselines on the same synthetic convoy scenes",
         description="convoy: generate 10-minute highD recordings until the published convoy extraction yields "
                     "--scenes scenes, analyse them with SimCARS (both twin forms, λ_a 0..1 in steps of 0.1) and "
-                    "run the baselines (multivariate Granger, PCMCI, DYNOTEARS, random; max lag 25 frames) on "
+                    "SimCARS v1 (reward, agency, hybrid; λ 0, 0.01, 0.05, 0.1..1) and run the baselines (multivariate Granger, PCMCI, DYNOTEARS, random; max lag 25 frames) on "
                     "the same scenes; writes OUT/report.md (best setting per method under the pooled and the "
                     "per-scene adjacent evaluators, seconds per scene), report.json, f1.png, roc.png and every "
                     "per-scene output. Reruns reuse what exists.")
@@ -331,9 +437,18 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--map", metavar="PATH", help="lanelet2 .osm map of an inD/rounD/exiD/uniD recording "
                                                       "(default: found beside the data)")
     method = analyse.add_argument_group("method")
+    method.add_argument("--method", choices=["v2", "v1"], default="v2",
+                        help="v2 (default): SimCARS with twin worlds and learnt reward profiles; v1: SimCARS v1 "
+                             "(IV 2023, convoy scenes only) with its reward, agency and hybrid link fields, one "
+                             "JSON per scene and λ; score a variant with simcars evaluate --field "
+                             "reward_causal_links (or agency_…, hybrid_…)")
+    method.add_argument("--uniform-ttc", action="store_true",
+                        help="with --method v1: the reward reads the simulator's TTC for replayed vehicles too "
+                             "(default: highD's ttc column, as the published v1)")
     method.add_argument("--threshold", type=float, nargs="+", metavar="λ",
                         help="link threshold λ_a >= 0 on the action distance (several: one output folder per λ, "
-                             "from one run of the twin worlds; default: AnalysisConfig's, 0)")
+                             "from one run of the twin worlds; default: AnalysisConfig's, 0); with --method v1 the "
+                             "reward-contrast threshold λ (links where I >= λ; default 0.5)")
     method.add_argument("--twin", choices=["asymmetric", "symmetric", "both"], default=None,
                         help="twin-world form (both: one output folder per form; default: AnalysisConfig's, "
                              "symmetric)")
@@ -350,6 +465,10 @@ def build_parser() -> argparse.ArgumentParser:
                          help="with --engine ray: the cluster, as for ray.init (e.g. auto, ray://host:10001; "
                               "default: start a local Ray instance with --jobs CPUs)")
     running.add_argument("--force", action="store_true", help="recompute scenes whose output exists")
+    running.add_argument("--figures", action="store_true",
+                         help="also draw PNG figures of every link found (twin worlds and the affected action's "
+                              "reward profile) into <stem>-figures/ beside each JSON (needs matplotlib; scenes "
+                              "already analysed are skipped: add --force)")
     running.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
     running.add_argument("--no-time", action="store_true",
                          help="write time_elapsed_in_microseconds = 0 and no time breakdown, so reruns give "
@@ -370,6 +489,34 @@ def build_parser() -> argparse.ArgumentParser:
                           help="the link field to evaluate (default causal_links; e.g. reward_causal_links)")
     evaluate.add_argument("--out", metavar="JSON", help="also write the report as JSON here")
     evaluate.set_defaults(run=_evaluate)
+
+    render = commands.add_parser(
+        "render", help="a video of a scene replay, optionally with a counterfactual world overlaid",
+        description="Draw the replay of a convoy scene or of a window of a recording from above (lanes, vehicle "
+                    "boxes and ids; the scene's agents blue, the others grey), in real time, as an MP4 "
+                    "(imageio-ffmpeg) or a GIF. --counterfactual C:k overlays, semi-transparent green, where "
+                    "vehicle C would have driven had it kept its action k-1 instead of taking action k (the "
+                    "counterfactual world of the twin-world test; every other vehicle replays the recording).")
+    render.add_argument("--scene", metavar="META_JSON",
+                        help="a scene meta JSON with its trimmed recording <stem>-{recordingMeta,tracksMeta,"
+                             "tracks}.csv[.gz] beside it")
+    render.add_argument("--recording", metavar="DIR:ID", help="a full recording: folder and recording id or prefix")
+    render.add_argument("--start", type=int, metavar="FRAME", help="first frame (default: the first)")
+    render.add_argument("--end", type=int, metavar="FRAME", help="last frame, inclusive (default: the last)")
+    render.add_argument("--dataset", default="auto", choices=["auto", *DATASETS],
+                        help="file format (default auto: highD if tracksMeta has 'id', else the inD family)")
+    render.add_argument("--map", metavar="PATH", help="lanelet2 .osm map of an inD/rounD/exiD/uniD recording "
+                                                      "(default: found beside the data)")
+    render.add_argument("--counterfactual", metavar="CAUSE_ID:ACTION_INDEX",
+                        help="overlay the world in which vehicle CAUSE_ID keeps its previous action instead of "
+                             "taking action ACTION_INDEX (>= 1) of its extracted actions")
+    render.add_argument("--out", required=True, metavar="FILE",
+                        help="the video, .mp4 or .gif (without imageio-ffmpeg an .mp4 is written as a .gif)")
+    render.add_argument("--fps", type=float, default=None,
+                        help="video frames per second (default: the recording's frame rate); the video is real "
+                             "time")
+    render.add_argument("--quiet", action="store_true", help="no summary line")
+    render.set_defaults(run=_render)
     return parser
 
 

@@ -5,10 +5,11 @@ A *task* is one convoy scene (meta JSON + trimmed recording) or one window of a 
 twin form the runner loads the recording, runs the analysis **once** and thresholds it at every requested λ_a:
 the planned best actions of the twin worlds do not depend on λ_a, only the final link test d_a > λ_a does.
 
-Output layout under ``out_dir``: ``<stem>.json`` for one twin form and one threshold; ``<twin>/`` and/or
-``<λ>/`` folders (``0``, ``0.3``) when several are asked for; ``failures.json`` lists the tasks that failed in the
-latest run (removed when a run has none). Every file is written atomically (temporary file + rename) by the
-parent process, so an interrupted run leaves only complete files and a rerun skips them (``force`` recomputes).
+Output layout under ``out_dir``: ``<stem>.json`` for one twin form and one threshold (with figures, the PNGs of its
+links in ``<stem>-figures/`` beside it); ``<twin>/`` and/or ``<λ>/`` folders (``0``, ``0.3``) when several are asked
+for; ``failures.json`` lists the tasks that failed in the latest run (removed when a run has none). Every file is
+written atomically (temporary file + rename) by the parent process, so an interrupted run leaves only complete
+files and a rerun skips them (``force`` recomputes).
 A failing task is reported and the others continue. The same inputs give byte-identical files whatever the
 number of jobs and whatever the engine (only the measured ``time_elapsed_in_microseconds`` of a real analysis
 varies between runs).
@@ -40,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simcars.replay.atomic import write_text_atomic
+from simcars.replay.atomic import write_bytes_atomic, write_text_atomic
 from simcars.replay.errors import ConfigError, SceneError, SimCARSError
 from simcars.replay.files import find_recording
 from simcars.replay.recording import Recording
@@ -110,11 +111,13 @@ class AnalysisRequest:
 class ThresholdResult:
     """The output of one threshold: the JSON object, one explanation sentence per link, and optionally the exact
     text to write (the core's own serialisation); without ``text`` the runner serialises ``document``, adding
-    ``threshold``, ``twin`` and ``explanations`` where it lacks them."""
+    ``threshold``, ``twin`` and ``explanations`` where it lacks them. ``figures``: file name → PNG bytes, written
+    into ``figures_folder`` of the JSON."""
 
     document: dict
     explanations: tuple[str, ...] = ()
     text: str | None = None
+    figures: dict[str, bytes] = field(default_factory=dict)
 
 
 #: ``analyse(request) -> one ThresholdResult per request.thresholds``, in that order. Must be picklable
@@ -122,10 +125,12 @@ class ThresholdResult:
 AnalyseFunction = Callable[[AnalysisRequest], Sequence[ThresholdResult]]
 
 
-def analyse_with_core(request: AnalysisRequest) -> list[ThresholdResult]:
+def analyse_with_core(request: AnalysisRequest, figures: bool = False) -> list[ThresholdResult]:
     """The real analysis (``simcars.analysis.discovery``): the twin worlds run once, at the smallest threshold, and
-    every threshold's links are read off the tested pairs' impacts (``analysis_at_threshold``)."""
+    every threshold's links are read off the tested pairs' impacts (``analysis_at_threshold``). ``figures``: also
+    draw each threshold's link figures (``figures.figure_pngs``)."""
     from simcars.analysis import discovery
+    from simcars.analysis.figures import figure_pngs
 
     config = discovery.AnalysisConfig(threshold=min(request.thresholds), twin=request.twin)
     if request.window is None:
@@ -138,7 +143,8 @@ def analyse_with_core(request: AnalysisRequest) -> list[ThresholdResult]:
     for threshold in request.thresholds:
         at = analysis_at_threshold(analysis, threshold, request.recording.road_map)
         text = at.to_json(include_time=request.include_time)
-        results.append(ThresholdResult(json.loads(text), tuple(at.explanations), text))
+        pngs = figure_pngs(request.recording, at) if figures else {}
+        results.append(ThresholdResult(json.loads(text), tuple(at.explanations), text, pngs))
     return results
 
 
@@ -229,6 +235,11 @@ class RunSettings:
     def output_folders(self) -> list[tuple[str, float, Path]]:
         """(twin, threshold, folder) of every output folder."""
         return [(twin, t, self.output_path("x", twin, t).parent) for twin in self.twins for t in self.thresholds]
+
+
+def figures_folder(output: Path) -> Path:
+    """The folder of the figures of output JSON ``output``: ``<stem>-figures`` beside it."""
+    return output.with_name(f"{output.stem}-figures")
 
 
 def _threshold_text(value: float) -> str:
@@ -359,7 +370,7 @@ def _read_recording(task: SceneTask) -> Recording:
     return read_levelx(directory, stem, task.dataset, task.map_path)
 
 
-def _load(task: SceneTask) -> tuple[Recording, SceneMeta | None]:
+def load_task(task: SceneTask) -> tuple[Recording, SceneMeta | None]:
     """The task's recording (and scene meta); SceneError if it lacks a track the task names."""
     recording = _read_recording(task)
     if not task.is_scene:
@@ -377,12 +388,13 @@ def _load(task: SceneTask) -> tuple[Recording, SceneMeta | None]:
 
 @dataclass(frozen=True)
 class TaskOutput:
-    """One file to write: twin form, threshold, the JSON text and the explanations."""
+    """One file to write: twin form, threshold, the JSON text and the explanations; and its figures (PNG bytes)."""
 
     twin: str
     threshold: float
     text: str
     explanations: tuple[str, ...]
+    figures: dict[str, bytes] = field(default_factory=dict)
 
 
 @dataclass
@@ -428,7 +440,7 @@ def run_task(task: SceneTask, needed: dict[str, tuple[float, ...]], analyse: Ana
     thresholds to answer). Runs in a worker process for ``jobs > 1``; raises on failure."""
     meta = None
     if recording is None:
-        recording, meta = _load(task)
+        recording, meta = load_task(task)
     elif task.is_scene:
         meta = read_scene_meta(task.meta_path)
     if task.is_scene:
@@ -452,7 +464,7 @@ def run_task(task: SceneTask, needed: dict[str, tuple[float, ...]], analyse: Ana
                 document.setdefault("twin", twin)
                 document.setdefault("explanations", list(result.explanations))
                 text = document_text(document)
-            outputs.append(TaskOutput(twin, threshold, text, tuple(result.explanations)))
+            outputs.append(TaskOutput(twin, threshold, text, tuple(result.explanations), dict(result.figures)))
     return outputs
 
 
@@ -506,6 +518,10 @@ def run(tasks: Sequence[SceneTask], settings: RunSettings, analyse: AnalyseFunct
             path = settings.output_path(outcome.task.name, output.twin, output.threshold)
             write_text_atomic(path, output.text)
             written.append(path)
+            for name, png in output.figures.items():
+                figure = figures_folder(path) / name
+                write_bytes_atomic(figure, png)
+                written.append(figure)
         if on_outcome is not None:
             on_outcome(outcome)
 

@@ -105,7 +105,11 @@ def read_scene_links(path: str | os.PathLike, field: str = "causal_links") -> Sc
             raise SceneError(f"{path}: key 'independent_ids' must be a list of track ids, got {raw!r}")
     independents = tuple(identifier(independents_key, i) for i in raw)
 
-    links_object = require(field)
+    if field not in data:
+        fields = [key for key in data if key.endswith("causal_links")]
+        hint = f"; it has {fields}: pick one with --field" if fields else ""
+        raise SceneError(f"{path}: missing key '{field}'{hint}")
+    links_object = data[field]
     if not isinstance(links_object, dict):
         raise SceneError(f"{path}: key '{field}' must be an object {{\"<cause id>\": [effect ids]}}, "
                          f"got {type(links_object).__name__}")

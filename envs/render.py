@@ -5,8 +5,9 @@ track ids.
 installed) or, without pygame, rasterised with numpy (same picture without the id labels). ``human`` opens a
 pygame window (with ``SDL_VIDEODRIVER=dummy`` it runs headless too).
 
-View: the whole map (``render_follow=None``; scale fitted unless ``render_scale`` px/m is given) or centred on a
-vehicle (``"ego"``: the Gymnasium ego / the first live agent, or a track id; ``render_scale`` default 4 px/m).
+View: the whole map (``render_follow=None``; scale fitted unless ``render_scale`` px/m is given; ``bounds`` fits
+another region instead, e.g. where the vehicles drive) or centred on a vehicle (``"ego"``: the Gymnasium ego / the
+first live agent, or a track id; ``render_scale`` default 4 px/m).
 Screen y points down; the recording's y points up.
 
 Colours: live controlled agent green, live replayed agent blue, simulated background orange, recorded background
@@ -21,7 +22,7 @@ import numpy as np
 
 from .state import INT, REAL
 
-__all__ = ["ROLE_COLOURS", "Renderer"]
+__all__ = ["ROLE_COLOURS", "Renderer", "box_corners"]
 
 BACKGROUND = (34, 40, 49)
 ROAD = (88, 92, 98)
@@ -47,9 +48,11 @@ def _pygame():
 
 
 class Renderer:
-    """Draws frames of one road map (module docstring)."""
+    """Draws frames of one road map (module docstring); ``bounds`` (x_min, y_min, x_max, y_max) in m is the region
+    of the whole-map view (default: the map's bounds)."""
 
-    def __init__(self, road_map, config, human: bool = False, fps: float = 5.0, use_pygame: bool | None = None):
+    def __init__(self, road_map, config, human: bool = False, fps: float = 5.0, use_pygame: bool | None = None,
+                 bounds: tuple[float, float, float, float] | None = None):
         self.road_map = road_map
         self.width, self.height = config.render_size
         self.scale_option = config.render_scale
@@ -62,7 +65,9 @@ class Renderer:
             raise ConfigError("render_mode='human' needs pygame (pip install pygame-ce)")
         self._lanes = [(np.asarray(lane.outline), np.asarray(lane.left_boundary), np.asarray(lane.right_boundary))
                        for lane in road_map.lanes.values()]
-        if len(road_map):
+        if bounds is not None:
+            xmin, ymin, xmax, ymax = bounds
+        elif len(road_map):
             xmin, ymin, xmax, ymax = road_map.bounds()
         else:
             xmin, ymin, xmax, ymax = -50.0, -50.0, 50.0, 50.0
@@ -89,8 +94,8 @@ class Renderer:
         canvas = self._canvas(centre, scale, static=follow is None)
         length, width = world.params.length, world.params.width
         for n in np.nonzero(present)[0]:
-            corners = _box(r[_PX, n], r[_PY, n], r[_COS, n], r[_SIN, n], max(length[n], MIN_BOX_PX / scale),
-                           max(width[n], MIN_BOX_PX / scale))
+            corners = box_corners(r[_PX, n], r[_PY, n], r[_COS, n], r[_SIN, n], max(length[n], MIN_BOX_PX / scale),
+                                  max(width[n], MIN_BOX_PX / scale))
             canvas.polygon(self._screen_points(corners, centre, scale), ROLE_COLOURS.get(int(roles[n]), (255, 0, 255)))
         for n in np.nonzero(present)[0]:
             if scale >= LABEL_SCALE or roles[n] in (2, 3):
@@ -148,8 +153,9 @@ class Renderer:
             self._screen = None
 
 
-def _box(x, y, c, s, length, width) -> np.ndarray:
-    """(4, 2) corners of a box centred at (x, y) with heading (c, s)."""
+def box_corners(x, y, c, s, length, width) -> np.ndarray:
+    """(4, 2) corners (m) of a box centred at (x, y) (m) with heading cosine and sine (c, s), ``length`` along and
+    ``width`` across the heading (m)."""
     hl, hw = length / 2, width / 2
     local = np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
     return np.column_stack([x + local[:, 0] * c - local[:, 1] * s, y + local[:, 0] * s + local[:, 1] * c])

@@ -307,7 +307,7 @@ def _to_recording(tables: HighDTables) -> Recording:
         frame_rate=float(info["frameRate"]), speed_limit=speed_limit, first_frame=1,
         attributes={k: v for k, v in info.items() if k not in ("id", "frameRate", "locationId", "speedLimit")},
     )
-    stem = tables.files.tracks.name[: -len("tracks.csv") - 1]
+    stem = tables.files.tracks.name.removesuffix(".gz")[: -len("tracks.csv") - 1]
     return Recording(recording_meta, tracks, road_map, source=str(tables.files.tracks.parent / stem))
 
 

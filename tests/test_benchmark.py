@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from simcars.analysis.benchmark import ALPHAS, THRESHOLDS, convoy_benchmark
+from simcars.analysis.benchmark import ALPHAS, THRESHOLDS, V1_THRESHOLDS, convoy_benchmark
 from simcars.analysis.cli import main
 from simcars.analysis.evaluation import evaluate, read_scene_links
 
@@ -25,6 +25,9 @@ def test_every_method_and_setting_is_scored_on_the_same_scenes(run):
     for name in ("granger", "pcmci", "timino"):
         assert {(name, alpha) for alpha in ALPHAS} <= settings
     assert ("dynotears", None) in settings and ("random", None) in settings
+    for variant in ("reward", "hybrid"):
+        assert {(f"SimCARS v1 {variant}", t) for t in V1_THRESHOLDS} <= settings
+    assert ("SimCARS v1 agency", None) in settings
     assert all(row["scenes"] == 2 for row in report["rows"])
     assert {row["method"] for row in report["best"]} == {row["method"] for row in report["rows"]}
     # the pooled figures are those of simcars evaluate on the same files
@@ -33,6 +36,11 @@ def test_every_method_and_setting_is_scored_on_the_same_scenes(run):
     pooled = evaluate([read_scene_links(path) for path in files]).counts
     row = next(r for r in report["rows"] if r["method"] == "SimCARS symmetric" and r["threshold"] == 0.0)
     assert (row["pooled"]["tp"], row["pooled"]["fp"], row["pooled"]["fn"]) == (pooled.tp, pooled.fp, pooled.fn)
+    v1 = sorted((out / "simcars_v1" / "0.5").glob("*.json"))
+    hybrid = evaluate([read_scene_links(path, "hybrid_causal_links") for path in v1]).counts
+    row = next(r for r in report["rows"] if r["method"] == "SimCARS v1 hybrid" and r["threshold"] == 0.5)
+    assert len(v1) == 2 and (row["pooled"]["tp"], row["pooled"]["fp"]) == (hybrid.tp, hybrid.fp)
+    assert row["seconds_per_scene"] > 0
     baseline = json.loads(next((out / "baselines" / "dynotears").glob("*.json")).read_text())
     assert {"causal_links", "edges", "variables", "time_elapsed_in_microseconds"} <= set(baseline)
 
