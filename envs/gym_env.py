@@ -83,6 +83,8 @@ class SimCARSEnv(gym.Env):
     # ------------------------------------------------------------------------------------------------ API
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode of the ego vehicle (``options={"ego_id": id}``, the configured ``ego_id``, or one drawn
+        with the seed) from its first recorded frame: (observation, info)."""
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"ego_id"})
@@ -104,6 +106,7 @@ class SimCARSEnv(gym.Env):
         return observations[self._agent], infos[self._agent]
 
     def step(self, action):
+        """One decision interval of the ego vehicle: (observation, reward, terminated, truncated, info)."""
         if self.episode is None:
             raise ConfigError("call reset() before step()")
         observations, rewards, terminations, truncations, infos = self.episode.step({self._agent: action})
@@ -111,11 +114,13 @@ class SimCARSEnv(gym.Env):
         return (observations[agent], rewards[agent], terminations[agent], truncations[agent], infos[agent])
 
     def render(self):
+        """The episode's top-down view (``SimCARSParallelEnv.render``); None before reset."""
         if self.episode is None:
             return None
         return self.episode.render()
 
     def close(self) -> None:
+        """Release the episode's renderer."""
         if self.episode is not None:
             self.episode.close()
 

@@ -169,9 +169,11 @@ class SimCARSParallelEnv(ParallelEnv):
     # ------------------------------------------------------------------------------------------------ spaces
 
     def observation_space(self, agent: str):
+        """The agent's observation Box (ego + nearest neighbours, normalised, fixed shape)."""
         return self._observation_spaces[agent]
 
     def action_space(self, agent: str):
+        """The agent's action space: Discrete / MultiDiscrete goals (speed goal × lane change) or a continuous Box."""
         return self._action_spaces[agent]
 
     @property
@@ -182,6 +184,8 @@ class SimCARSParallelEnv(ParallelEnv):
     # ------------------------------------------------------------------------------------------------ episode
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start the episode at the window's first frame: (observations, infos) of the agents recorded there.
+        ``options`` are ignored (the episode is fixed at construction)."""
         if seed is not None:
             self._seed = int(seed)
         if options:
@@ -208,6 +212,9 @@ class SimCARSParallelEnv(ParallelEnv):
         return observations, infos
 
     def step(self, actions: dict[str, Any]):
+        """Apply the live agents' ``actions`` for one decision interval: (observations, rewards, terminations,
+        truncations, infos) of the agents that acted and of those entering now (reward 0); ``agents`` is then the
+        live agents."""
         if not self._arrays:
             raise ConfigError("call reset() before step()")
         arrays = self._arrays
@@ -519,6 +526,7 @@ class SimCARSParallelEnv(ParallelEnv):
         return roles
 
     def render(self):
+        """The top-down view: an (H, W, 3) uint8 image for ``rgb_array``, a window for ``human``."""
         if self.render_mode is None:
             logger.warning("render() called without a render_mode (use 'rgb_array' or 'human')")
             return None
@@ -535,6 +543,7 @@ class SimCARSParallelEnv(ParallelEnv):
         return image if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
+        """Release the renderer (and its window)."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
