@@ -185,9 +185,14 @@ class SimCARSParallelEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start the episode at the window's first frame: (observations, infos) of the agents recorded there.
-        ``options`` are ignored (the episode is fixed at construction)."""
+        ``seed`` also seeds every possible agent's action and observation space (seed + the agent's index), so that
+        sampled actions repeat, those of agents entering later included. ``options`` are ignored (the episode is
+        fixed at construction)."""
         if seed is not None:
             self._seed = int(seed)
+            for index, agent in enumerate(self.possible_agents):
+                self._action_spaces[agent].seed(self._seed + index)
+                self._observation_spaces[agent].seed(self._seed + index)
         if options:
             logger.debug("reset options %s ignored: the episode is fixed at construction", sorted(options))
         self._rebase(None)

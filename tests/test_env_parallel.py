@@ -52,6 +52,26 @@ def test_pettingzoo_seed_and_state_tests():
     state_test(parallel_to_aec(small_env()), parallel_to_aec(small_env()))
 
 
+def test_reset_seed_seeds_the_spaces_of_agents_entering_later():
+    first, second = small_env(), small_env()
+    sampled = []
+    for env in (first, second):
+        env.reset(seed=3)
+        entered, actions = set(env.agents), []
+        while env.agents and len(actions) < 40:
+            step = {agent: env.action_space(agent).sample() for agent in env.agents}
+            actions.append(step)
+            env.step({agent: env.keep_action(agent) for agent in env.agents})
+            entered |= set(env.agents)
+        sampled.append(actions)
+        assert len(entered) > len(env.possible_agents) // 2        # agents enter during the episode
+    assert sampled[0] == sampled[1]
+    first.reset(seed=4)
+    second.reset(seed=3)
+    assert [first.action_space(a).sample() for a in first.possible_agents] != \
+        [second.action_space(a).sample() for a in second.possible_agents]
+
+
 def test_render_headless():
     render_test(lambda render_mode=None: parallel_to_aec(small_env(window=(1, 31), render_mode=render_mode)))
 
