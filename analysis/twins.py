@@ -19,10 +19,11 @@ Two twin forms (DESIGN.md "Fidelity"):
 Batching (``TwinSweep``): all affected actions of a scene share ONE World, stepped once per frame from the earliest
 t_c: world 0 the recorded world (learning, and the asymmetric factual world), one world per distinct intervention
 (counterfactual, and for the symmetric form factual) from its t_c to the last t_a that needs it — an intervention's
-world does not depend on the affected action — and, from each affected action's t_a to t_a + H, its candidates: world 0 cloned per candidate, with the
-twin worlds' candidates *forked* from them only when A comes within contact reach of the cause (until then they
-are the same simulation; ``TwinSweep``). The profile W is learnt from world 0's candidates (``profiles``) and
-scores every world. (In world 0 nothing is intervened, so its state at t_a equals a World built at t_a.)
+world does not depend on the affected action — and, from each affected action's t_a to t_a + H, its candidates:
+world 0 cloned per candidate, with the twin worlds' candidates *forked* from them only when A comes within contact
+reach of the cause (until then they are the same simulation; ``TwinSweep``). The profile W is learnt from world
+0's candidates (``profiles``) and scores every world. (In world 0 nothing is intervened, so its state at t_a
+equals a World built at t_a.)
 
 Bodies: the World's state holds only the affected and the causing agents; every other track alive in the window
 is a *replayed* body (``simcars.envs.replayed``): kept once for all worlds, it replays its log, pushes the
@@ -197,15 +198,15 @@ class TwinSweep:
     The World starts at the earliest t_c (or t_a) with world 0 the recorded world; each distinct intervention of
     the causes gets its world at its t_c — world 0 cloned, since until t_c nothing differs — and keeps it until
     the last affected action that needs it has started (an intervention's world does not depend on the affected
-    action: everyone else replays the log). At an affected action's t_a its worlds join: world 0 cloned per candidate, and per cause a
-    *carrier* — the intervention's world with A removed. Candidate k of a twin world w follows candidate k of
-    world 0 exactly as long as A stays out of contact reach (sum of the half diagonals) of C — C's simulated box in
-    the carrier and C's recorded box in world 0 — since only contacts couple A to C before the outcome is read;
-    a pair (w, k) whose A comes within reach of either at frame f + 1 *forks*: it is rebuilt from frame f (world
-    0's candidate k with C's state from the carrier) and simulated on its own. At t_a + H the outcomes are read
-    (a pair that never forked takes world 0's candidate k with C from the carrier, for A's headway to C) and the
-    action's worlds leave. The outcomes equal those of ``simulate_candidates`` on the twin worlds
-    (``tests/test_twins.py``); a cause that never comes near A's candidates costs one world instead of K.
+    action: everyone else replays the log). At an affected action's t_a its worlds join: world 0 cloned per
+    candidate, and per cause a *carrier* — the intervention's world with A removed. Candidate k of a twin world w
+    follows candidate k of world 0 exactly as long as A stays out of contact reach (sum of the half diagonals) of
+    C — C's simulated box in the carrier and C's recorded box in world 0 — since only contacts couple A to C before
+    the outcome is read; a pair (w, k) whose A comes within reach of either at frame f + 1 *forks*: it is rebuilt
+    from frame f (world 0's candidate k with C's state from the carrier) and simulated on its own. At t_a + H the
+    outcomes are read (a pair that never forked takes world 0's candidate k with C from the carrier, for A's
+    headway to C) and the action's worlds leave. The outcomes equal those of ``simulate_candidates`` on the twin
+    worlds (``tests/test_twins.py``); a cause that never comes near A's candidates costs one world instead of K.
     """
 
     def __init__(self, recording: Recording, affected: Sequence[AffectedAction], twin: str, config: WorldConfig,
@@ -431,8 +432,8 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
     swept = time.perf_counter() - observed
     total_steps = sum(steps for _, steps in plans.values())
     learning_steps = sum(len(plan.candidates) * a.horizon for a in affected for plan in [plans[a.key][0]])
-    timing = {"learning": observed - tic + swept * learning_steps / max(total_steps, 1)}
-    timing["twin_worlds"] = swept - timing["learning"]
+    learning_share = swept * learning_steps / max(total_steps, 1)
+    timing = {"learning": observed - tic + learning_share, "twin_worlds": swept - learning_share}
     rate = recording.meta.frame_rate
     results = {}
     for a in affected:
