@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from simcars.replay.atomic import write_text_atomic
+from simcars.analysis.v1.config import THRESHOLDS_2023
 from simcars.replay.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -37,7 +38,7 @@ __all__ = ["THRESHOLDS", "V1_THRESHOLDS", "ALPHAS", "convoy_data", "convoy_bench
 #: λ_a of the SimCARS sweep.
 THRESHOLDS = tuple(round(0.1 * k, 1) for k in range(11))
 #: λ of the SimCARS v1 sweep: the 2023 paper's grid (which holds the 2025 re-run's 0.1 … 1.0).
-V1_THRESHOLDS = (0.0, 0.01, 0.05, *THRESHOLDS[1:])
+V1_THRESHOLDS = THRESHOLDS_2023
 #: Significance levels of the baselines that have one.
 ALPHAS = (0.01, 0.05, 0.1)
 #: Seconds of each generated recording.
@@ -95,10 +96,10 @@ def _simcars_settings(out: Path, jobs: int = 1, progress: bool = False):
 
 
 def _v1_settings(out: Path, jobs: int = 1, progress: bool = False):
-    from simcars.analysis.engine import TWIN_FORMS, RunSettings
+    from simcars.analysis.engine import RunSettings
+    from simcars.analysis.v1 import ENGINE_TWINS
 
-    # v1 has no twin worlds: one (unused) twin form keeps the engine's output layout of a single form
-    return RunSettings(out / "simcars_v1", V1_THRESHOLDS, TWIN_FORMS[-1:], jobs, progress=progress)
+    return RunSettings(out / "simcars_v1", V1_THRESHOLDS, ENGINE_TWINS, jobs, progress=progress)
 
 
 def _simcars(meta_paths: Sequence[Path], settings, analyse, name: str) -> None:

@@ -213,15 +213,14 @@ def _method(args: argparse.Namespace):
     from simcars.analysis.engine import TWIN_FORMS, analyse_with_core
 
     if args.method == "v1":
-        from simcars.analysis.v1 import V1Config, v1_analysis_function
+        from simcars.analysis.v1 import ENGINE_TWINS, V1Config, v1_analysis_function
         from simcars.analysis.v1.config import DEFAULT_THRESHOLD
 
         if args.twin is not None:
             raise ConfigError("--twin only applies to --method v2 (SimCARS v1 has no twin worlds)")
         if not (args.scenes or args.demo):
             raise ConfigError("--method v1 analyses convoy scenes: give --scenes GLOB or --demo")
-        # v1 has no twin worlds: one (unused) twin form keeps the engine's output layout of a single form
-        return (TWIN_FORMS[-1],), args.threshold or [DEFAULT_THRESHOLD], v1_analysis_function(
+        return ENGINE_TWINS, args.threshold or [DEFAULT_THRESHOLD], v1_analysis_function(
             V1Config(uniform_ttc=args.uniform_ttc))
     if args.uniform_ttc:
         raise ConfigError("--uniform-ttc only applies to --method v1")

@@ -130,7 +130,6 @@ def analyse_with_core(request: AnalysisRequest, figures: bool = False) -> list[T
     every threshold's links are read off the tested pairs' impacts (``analysis_at_threshold``). ``figures``: also
     draw each threshold's link figures (``figures.figure_pngs``)."""
     from simcars.analysis import discovery
-    from simcars.analysis.figures import figure_pngs
 
     config = discovery.AnalysisConfig(threshold=min(request.thresholds), twin=request.twin)
     if request.window is None:
@@ -143,7 +142,11 @@ def analyse_with_core(request: AnalysisRequest, figures: bool = False) -> list[T
     for threshold in request.thresholds:
         at = analysis_at_threshold(analysis, threshold, request.recording.road_map)
         text = at.to_json(include_time=request.include_time)
-        pngs = figure_pngs(request.recording, at) if figures else {}
+        pngs = {}
+        if figures:
+            from simcars.analysis.figures import figure_pngs
+
+            pngs = figure_pngs(request.recording, at)
         results.append(ThresholdResult(json.loads(text), tuple(at.explanations), text, pngs))
     return results
 

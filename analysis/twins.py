@@ -225,12 +225,17 @@ class TwinSweep:
                                     and recording.track(i).first_frame <= last} | set(simulated)))
         self.world = World.from_recording(recording, first, simulated, last_frame=last, config=config,
                                           replayed=[i for i in self.bodies if i not in simulated])
-        self._interventions: dict[tuple[int, int, str], tuple[CausingAction, int]] = {}   # key → (cause, last t_a)
+        interventions: dict[tuple[int, int, str], tuple[CausingAction, int]] = {}          # key → (cause, last t_a)
         for a in affected:
             for cause in a.causes:
                 for key in self._keys(cause):
-                    known = self._interventions.get(key, (cause, a.start_frame))[1]
-                    self._interventions[key] = (cause, max(known, a.start_frame))
+                    known = interventions.get(key, (cause, a.start_frame))[1]
+                    interventions[key] = (cause, max(known, a.start_frame))
+        self._starting: dict[int, list[tuple[tuple[int, int, str], CausingAction]]] = {}     # t_c → interventions
+        self._expiring: dict[int, list[tuple[int, int, str]]] = {}                          # last t_a → interventions
+        for key, (cause, last_use) in interventions.items():
+            self._starting.setdefault(cause.start_frame, []).append((key, cause))
+            self._expiring.setdefault(last_use, []).append(key)
         self._row: dict[tuple[int, int, str], int] = {}          # intervention → its row in the World, while alive
 
     def _keys(self, cause: CausingAction) -> list[tuple[int, int, str]]:
@@ -253,9 +258,8 @@ class TwinSweep:
             self._intervene(frame)
             while waiting and waiting[0].start_frame == frame:
                 live.append(self._start(waiting.pop(0)))
-            expired = [key for key, (_, last_use) in self._interventions.items() if last_use == frame]
-            if expired:
-                self._drop(np.array([self._row.pop(key) for key in expired]), live)
+            if frame in self._expiring:
+                self._drop(np.array([self._row.pop(key) for key in self._expiring[frame]]), live)
             if waiting or live:
                 self._advance(live)
         return plans
@@ -263,7 +267,7 @@ class TwinSweep:
     def _intervene(self, frame: int) -> None:
         """Add the worlds of the interventions starting at ``frame``: until t_c an intervention's world is world 0
         (the recorded world), so it is world 0 cloned and intervened on at t_c."""
-        starting = [(key, cause) for key, (cause, _) in self._interventions.items() if cause.start_frame == frame]
+        starting = self._starting.get(frame)
         if not starting:
             return
         worlds = self.world.select([0]).clone(len(starting))

@@ -12,7 +12,8 @@ dynamic-bicycle ``envs.World``.
 from __future__ import annotations
 
 from .config import THRESHOLDS_2023, V1Config
-from .discovery import LINK_FIELDS, VARIANTS, V1Analysis, analyse_scene_v1, analyse_with_v1, v1_analysis_function
+from .discovery import (ENGINE_TWINS, LINK_FIELDS, VARIANTS, V1Analysis, analyse_scene_v1, analyse_with_v1,
+                        v1_analysis_function)
 
-__all__ = ["THRESHOLDS_2023", "V1Config", "LINK_FIELDS", "VARIANTS", "V1Analysis", "analyse_scene_v1",
+__all__ = ["THRESHOLDS_2023", "V1Config", "ENGINE_TWINS", "LINK_FIELDS", "VARIANTS", "V1Analysis", "analyse_scene_v1",
            "analyse_with_v1", "v1_analysis_function"]

@@ -29,7 +29,7 @@ import numpy as np
 
 from simcars.replay import ConfigError, Recording, SceneError
 
-from ..engine import AnalysisRequest, ThresholdResult, document_text
+from ..engine import TWIN_FORMS, AnalysisRequest, ThresholdResult, document_text
 from ..graph import canonical
 from .agency import agency_types, linked_loss
 from .config import V1Config
@@ -153,6 +153,11 @@ def analyse_scene_v1(recording: Recording, agent_ids: Sequence[int], config: V1C
     stats = {"events": int(sum(len(goals.sequences[scene.column(i)]) - 1 for i in agents)), "pairs": len(pairs),
              "worlds": len(batch), "simulated_body_steps": records.simulated_steps}
     return V1Analysis(agents, meta, config, goals, scene.ids, pairs, minima, losses, stats, seconds)
+
+
+#: The twin forms v1 runs under in the engine: v1 has no twin worlds, and one (unused) form keeps the engine's
+#: output layout of a single form.
+ENGINE_TWINS = TWIN_FORMS[-1:]
 
 
 def analyse_with_v1(request: AnalysisRequest, config: V1Config = V1Config()) -> list[ThresholdResult]:
