@@ -450,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "reward-contrast threshold λ (links where I >= λ; default 0.5)")
     method.add_argument("--twin", choices=["asymmetric", "symmetric", "both"], default=None,
                         help="twin-world form (both: one output folder per form; default: AnalysisConfig's, "
-                             "symmetric)")
+                             "asymmetric)")
     running = analyse.add_argument_group("running")
     running.add_argument("--out", metavar="DIR", help="output folder (required, except with --demo: temporary)")
     running.add_argument("--jobs", type=int, default=None, metavar="N",
@@ -508,7 +508,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "(default: found beside the data)")
     render.add_argument("--counterfactual", metavar="CAUSE_ID:ACTION_INDEX",
                         help="overlay the world in which vehicle CAUSE_ID keeps its previous action instead of "
-                             "taking action ACTION_INDEX (>= 1) of its extracted actions")
+                             "taking action ACTION_INDEX of its extracted actions (for action 0: the speed and "
+                             "lane its record starts with)")
     render.add_argument("--out", required=True, metavar="FILE",
                         help="the video, .mp4 or .gif (without imageio-ffmpeg an .mp4 is written as a .gif)")
     render.add_argument("--fps", type=float, default=None,

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from simcars.envs import WorldConfig
 from simcars.envs.extraction import ExtractionParams, TimedAction, extract_actions
+from simcars.envs.planner import RewardProfile
 from simcars.replay import ConfigError, Recording, SceneError
 
 from .explain import explain_graph
@@ -53,19 +54,40 @@ class AnalysisConfig:
 
     Attributes:
         threshold: λ_a ≥ 0, the link threshold on the action distance (strict >; the paper's best F1 is at 0).
-        twin: ``symmetric`` (default: it scores better on the synthetic convoy benchmark, F1 0.727 against
-            0.692 on 136 scenes, README "Performance") or ``asymmetric`` (the reference) (``twins``).
+        twin: ``asymmetric`` (the reference's form, and the default: it scores better on the synthetic convoy
+            benchmark, F1 0.869 against 0.854 on its 100 scenes and 0.880 against 0.841 on 141 other ones, README
+            "Performance") or ``symmetric`` (``twins``).
         extraction: ExtractionParams of the action extraction (the paper's 0.48/2.48/0.1/1.0/0.48).
         world: WorldConfig of every World (defaults fix the reference's defects; ``WorldConfig.reference()``).
         restrict_to_scene_agents: only the scene's agents are affected / causing agents (the paper's runs); else
             every vehicle of the recording.
+        first_action_causes: an agent's action 0 can be a cause, its counterfactual keeping the speed and lane it
+            had when the action started (``twins.held_action``); the reference never tests action 0 (§12.11).
+        discard_crashed: a pair whose causing agent crashes in its counterfactual world never links (the
+            reference links it; ``twins`` module docstring, "Crashed counterfactuals").
+        signed_lane_change: the reference's lane-change metric (``envs.planner`` module docstring).
     """
 
     threshold: float = 0.0
-    twin: str = "symmetric"
+    twin: str = "asymmetric"
     extraction: ExtractionParams = field(default_factory=ExtractionParams)
     world: WorldConfig = field(default_factory=WorldConfig)
     restrict_to_scene_agents: bool = True
+    first_action_causes: bool = True
+    discard_crashed: bool = True
+    signed_lane_change: bool = False
+
+    @classmethod
+    def reference(cls, **changes) -> AnalysisConfig:
+        """The reference's method as far as it can be reproduced: asymmetric twins, ``WorldConfig.reference()``,
+        action 0 never a cause, crashed counterfactuals kept, the signed lane-change metric."""
+        return cls(twin="asymmetric", world=WorldConfig.reference(), first_action_causes=False,
+                   discard_crashed=False, signed_lane_change=True).replace(**changes)
+
+    @property
+    def metrics(self) -> RewardProfile:
+        """The reward metrics' constants of the analysis (a RewardProfile without weights)."""
+        return RewardProfile(signed_lane_change=self.signed_lane_change)
 
     def __post_init__(self) -> None:
         threshold = self.threshold
@@ -79,9 +101,9 @@ class AnalysisConfig:
             raise ConfigError(f"AnalysisConfig.extraction must be ExtractionParams, got {self.extraction!r}")
         if not isinstance(self.world, WorldConfig):
             raise ConfigError(f"AnalysisConfig.world must be a WorldConfig, got {self.world!r}")
-        if not isinstance(self.restrict_to_scene_agents, bool):
-            raise ConfigError(f"AnalysisConfig.restrict_to_scene_agents must be True or False, got "
-                              f"{self.restrict_to_scene_agents!r}")
+        for name in ("restrict_to_scene_agents", "first_action_causes", "discard_crashed", "signed_lane_change"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"AnalysisConfig.{name} must be True or False, got {getattr(self, name)!r}")
 
     def replace(self, **changes) -> AnalysisConfig:
         """A copy with some options changed (ConfigError for unknown names)."""
@@ -95,7 +117,9 @@ class AnalysisConfig:
         return {"threshold": self.threshold, "twin": self.twin,
                 "extraction": {f.name: getattr(self.extraction, f.name) for f in fields(self.extraction)},
                 "world": {f.name: getattr(self.world, f.name) for f in fields(self.world)},
-                "restrict_to_scene_agents": self.restrict_to_scene_agents}
+                "restrict_to_scene_agents": self.restrict_to_scene_agents,
+                "first_action_causes": self.first_action_causes, "discard_crashed": self.discard_crashed,
+                "signed_lane_change": self.signed_lane_change}
 
 
 @dataclass(frozen=True, eq=False)
@@ -294,14 +318,15 @@ def _discover(recording: Recording, agents: tuple[int, ...], required: set[int],
             if horizon < 1 or not track.first_frame < t_a < track.last_frame:
                 log.info("agent %s action %s (frame %s) has no horizon: skipped", effect, index, t_a)
                 continue
-            causes = [c for c in (causing_action(recording, other, actions[other], t_a)
+            causes = [c for c in (causing_action(recording, other, actions[other], t_a, config.first_action_causes)
                                   for other in usable if other != effect) if c is not None]
             affected.append(affected_action(recording, effect, actions[effect], index, causes))
     learning += time.perf_counter() - extracted
     results = {}
     for group in _share_groups(affected):
         found, spent = run_twin_tests(recording, group, threshold=config.threshold, twin=config.twin,
-                                      config=config.world)
+                                      config=config.world, discard_crashed=config.discard_crashed,
+                                      metrics=config.metrics)
         results.update(found)
         learning += spent["learning"]
         twin_worlds += spent["twin_worlds"]

@@ -153,9 +153,8 @@ def analyse_with_core(request: AnalysisRequest, figures: bool = False) -> list[T
 
 def analysis_at_threshold(analysis, threshold: float, road_map=None):
     """A ``discovery.SceneAnalysis`` as if run at λ_a = ``threshold``: the same twin-world tests (their best
-    actions, and so impacts, do not depend on λ_a), linked where impact > λ_a (strict; NaN never links, as in
-    ``twins.twin_tests``), with the graph, explanations, config and link count to match. Uses the core's own
-    ``at_threshold`` when it has one. ``tests/test_analyse_cli.py`` checks the result is byte-identical to a run
+    actions, and so impacts, do not depend on λ_a), linked by ``twins.PairResult.links_at``, with the graph,
+    explanations, config and link count to match. Uses the core's own ``at_threshold`` when it has one. ``tests/test_analyse_cli.py`` checks the result is byte-identical to a run
     at that threshold."""
     from dataclasses import replace
 
@@ -166,7 +165,7 @@ def analysis_at_threshold(analysis, threshold: float, road_map=None):
         return analysis
     if callable(getattr(analysis, "at_threshold", None)):
         return analysis.at_threshold(threshold)
-    pairs = tuple(replace(p, threshold=float(threshold), linked=bool(p.impact > threshold)) for p in analysis.pairs)
+    pairs = tuple(replace(p, threshold=float(threshold), linked=p.links_at(threshold)) for p in analysis.pairs)
     graph = CausalGraph(analysis.graph.actions, frame_rate=analysis.graph.frame_rate,
                         first_frame=analysis.graph.first_frame)
     for p in pairs:
@@ -195,7 +194,7 @@ class RunSettings:
 
     out_dir: Path
     thresholds: tuple[float, ...] = (0.0,)
-    twins: tuple[str, ...] = ("symmetric",)
+    twins: tuple[str, ...] = ("asymmetric",)
     jobs: int | None = 1
     force: bool = False
     progress: bool = True

@@ -5,7 +5,8 @@
 - The cause's verb compares its action k with its previous action k − 1: a lower speed goal → "braking", a higher one
   → "accelerating" (changes below ``SPEED_TOLERANCE`` m/s count as none), a lane goal that is the previous lane's
   left / right neighbour → "changing lane left / right" (another lane, e.g. a successor lanelet → "moving to lane
-  L"), nothing → "keeping speed". Its time is the start of action k in seconds since the recording start.
+  L"), nothing → "keeping speed"; an action 0 (no previous action in the record) → "heading for v m/s". Its time
+  is the start of action k in seconds since the recording start.
 - The effect compares the affected action i with i − 1 the same way: "to slow to v m/s", "to speed up to v m/s",
   "to keep v m/s", "to change lane left / right" (joined with "and").
 - The reason is the affected agent's dominant metric: the largest positive contribution w_k·r_k of its learnt profile
@@ -51,16 +52,18 @@ def _lane_move(previous: TimedAction, current: TimedAction, road_map: RoadMap | 
 
 
 def describe_change(previous: TimedAction | None, current: TimedAction, road_map: RoadMap | None = None) -> dict:
-    """What changed from ``previous`` to ``current``: {"speed": "down" | "up" | "same", "lane": "left" | "right" |
-    "to lane L" | None, "value": current speed goal}."""
+    """What changed from ``previous`` to ``current``: {"speed": "down" | "up" | "same" | "first" (no previous),
+    "lane": "left" | "right" | "to lane L" | None, "value": current speed goal}."""
     if previous is None:
-        return {"speed": "same", "lane": None, "value": float(current.speed)}
+        return {"speed": "first", "lane": None, "value": float(current.speed)}
     delta = current.speed - previous.speed
     speed = "down" if delta <= -SPEED_TOLERANCE else "up" if delta >= SPEED_TOLERANCE else "same"
     return {"speed": speed, "lane": _lane_move(previous, current, road_map), "value": float(current.speed)}
 
 
 def _cause_verb(change: dict) -> str:
+    if change["speed"] == "first":
+        return f"heading for {_speed(change['value'])}"
     parts = []
     if change["speed"] == "down":
         parts.append("braking")

@@ -35,6 +35,7 @@ from simcars.replay.atomic import write_bytes_atomic
 
 from .explain import METRIC_PHRASES
 from .profiles import LearntProfile
+from .twins import kept_action
 
 __all__ = ["AFFECTED_COLOUR", "BACKGROUND_COLOUR", "CAUSE_COLOUR", "LINE_STYLES", "TwinPaths", "figure_pngs",
            "profile_figure", "require_matplotlib", "save_figures", "twin_paths", "twin_world_figure"]
@@ -116,7 +117,8 @@ def twin_paths(recording: Recording, analysis, link) -> TwinPaths:
                                  replayed=others).clone(2)                       # world 0 factual, 1 counterfactual
     if pair.twin == "symmetric":
         world.do(c, cause_actions[pair.cause_index].action, t_c, worlds=[0], causing=True)
-    world.do(c, cause_actions[pair.cause_index - 1].action, t_c, worlds=[1], causing=True)
+    kept = kept_action(recording, c, cause_actions, pair.cause_index)
+    world.do(c, kept.action, t_c, worlds=[1], causing=True)
     while world.frame < t_a:
         world.step()
     world.do(a, pair.factual_best, t_a, worlds=[0])

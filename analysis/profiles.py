@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -451,16 +451,17 @@ def _row(outcome, world: int) -> SimpleNamespace:
 
 def fit_profile(plan: Plan, observed: ObservedOutcome, observed_action: TimedAction, *, body_id: int,
                 action_index: int, horizon: int, world: int = 0, frame_rate: float = 25.0,
-                keep_design: bool = False) -> LearntProfile:
-    """Learn the reward profile from the candidates of world ``world`` of ``plan`` (a plan simulated without a
-    profile, from the recorded state) and the observed outcome (module docstring)."""
+                keep_design: bool = False, metrics: RewardProfile | None = None) -> LearntProfile:
+    """Learn the reward profile from the candidates of world ``world`` of ``plan`` (a plan simulated from the
+    recorded state, its features computed with ``metrics``: the metrics' constants, default ``RewardProfile()``)
+    and the observed outcome (module docstring). The learnt profile carries those constants."""
     candidates: Candidates = plan.candidates
     outcome = _row(plan.outcome, world)
     features = plan.features[world]
     X, y = design_matrix(features, outcome, observed)
     solution = solve_profile(X, y)
     w = solution.weights
-    profile = RewardProfile(w[:5], float(w[5]))
+    profile = replace(metrics or RewardProfile(), weights=w[:5], bias=float(w[5]))
     best = int(first_best(rewards(features, profile)))
     best_action = candidates.action(best)
     start = int(observed_action.start_frame)
@@ -483,11 +484,12 @@ def fit_profile(plan: Plan, observed: ObservedOutcome, observed_action: TimedAct
 
 def learn_profile(recording: Recording, body_id: int, actions: Sequence[TimedAction], index: int, *,
                   config: WorldConfig | None = None, timeline: RecordedTimeline | None = None,
-                  body_ids: Sequence[int] | None = None, keep_design: bool = False) -> LearntProfile:
+                  body_ids: Sequence[int] | None = None, keep_design: bool = False,
+                  metrics: RewardProfile | None = None) -> LearntProfile:
     """Learn the reward profile of action ``index`` (≥ 0) of ``body_id``'s extracted ``actions``: one batched rollout
     of every candidate from the recorded state at the action's start, horizon until the next action (or the data
     end); observed outcome from ``timeline`` (built over the action when not given). ``body_ids`` limits the World's
-    bodies (default: every track of the recording alive in the horizon)."""
+    bodies (default: every track of the recording alive in the horizon); ``metrics`` as ``fit_profile``."""
     horizon = action_horizon(recording, body_id, actions, index)
     start = int(actions[index].start_frame)
     if horizon < 1:
@@ -496,6 +498,6 @@ def learn_profile(recording: Recording, body_id: int, actions: Sequence[TimedAct
         timeline = RecordedTimeline(recording, start, start + horizon, body_ids, config, observed_ids=[body_id])
     observed = timeline.observed(body_id, start, horizon)
     world = World.from_recording(recording, start, body_ids, last_frame=start + horizon, config=config)
-    plan = simulate_candidates(world, body_id, start, horizon)
+    plan = simulate_candidates(world, body_id, start, horizon, profile=metrics)
     return fit_profile(plan, observed, actions[index], body_id=body_id, action_index=index, horizon=horizon,
-                       frame_rate=recording.meta.frame_rate, keep_design=keep_design)
+                       frame_rate=recording.meta.frame_rate, keep_design=keep_design, metrics=metrics)

@@ -1,14 +1,30 @@
 """The twin-world test (spec/method.md §8.3–8.4): did agent C's action cause agent A's action?
 
 For an affected action a_A of agent A (start t_a, horizon H frames, learnt reward profile W) and a causing agent C
-whose action k ≥ 1 is in force at t_a (start_k < t_a and (k is C's last action or start_{k+1} ≥ t_a); C's record
-must also cover t_a), the *counterfactual* world is the one where C did not take action k: from t_c = start_k C is
+whose action k is in force at t_a (start_k < t_a and (k is C's last action or start_{k+1} ≥ t_a); C's record must
+also cover t_a), the *counterfactual* world is the one where C did not take action k: from t_c = start_k C is
 simulated (controller + dynamics) holding its previous action k − 1 for the rest of the horizon — the intervention
 ``do(C, action_{k−1}, t_c)`` on C's controller input, with the causing car's torque clamp
 (``WorldConfig.causing_min_torque``; the reference's −163 N·m defect of §12.2 is opt-in). A is planned at t_a with W
 fixed in the factual and the counterfactual world (every candidate simulated, the first strict argmax kept), and
 
-    link C → A  iff  d_a(best_factual, best_counterfactual) > λ_a      (strict; NaN never links)
+    link C → A  iff  d_a(best_factual, best_counterfactual) > λ_a  and C did not crash (below)
+                                                                   (strict; NaN never links)
+
+First actions. The reference never tests C's action 0 (§12.11): it has no previous action. But action 0 is what C
+does from the moment it is first seen, often the very manoeuvre A answers (a leader that brakes from the edge of
+the recording, the follower entering behind it). Its counterfactual keeps what the record starts with
+(``held_action``: the recorded speed and lane at the action's start, held from there). ``first_action=False``
+restores the reference's pairs. (A's own action 0 is still never explained: no cause can start before A is seen.)
+
+Crashed counterfactuals. C keeps its previous action blindly — it does not react to anyone — so holding a speed it
+gave up for a reason (its own leader braking) often drives it into that leader. From then on A faces a pile-up,
+not a world where only C's decision differs, and A's changed best action says nothing about C's decision. So a
+pair links only if C's *first* collision (|F_env| > F_lim = 1000 N, the collision metric's limit) in its
+counterfactual world — where A follows its record — is with A or comes after t_a + H (``TwinSweep`` notes the boxes
+C's box overlaps at that frame; a body outside the World's state counts as someone else). On 100 synthetic convoy
+scenes (asymmetric, λ_a = 0) the rule removes 13 of 21 false links and 2 of 85 true ones (README "Performance").
+``discard_crashed=False`` keeps such pairs, as the reference does.
 
 Two twin forms (DESIGN.md "Fidelity"):
 - ``asymmetric`` (the reference): in the factual world C replays its record; only the counterfactual simulates C.
@@ -18,8 +34,8 @@ Two twin forms (DESIGN.md "Fidelity"):
 
 Batching (``TwinSweep``): all affected actions of a scene share ONE World, stepped once per frame from the earliest
 t_c: world 0 the recorded world (learning, and the asymmetric factual world), one world per distinct intervention
-(counterfactual, and for the symmetric form factual) from its t_c to the last t_a that needs it — an intervention's
-world does not depend on the affected action — and, from each affected action's t_a to t_a + H, its candidates:
+(counterfactual, and for the symmetric form factual) from its t_c to the last t_a that needs it (a counterfactual
+one to the last t_a + H, for its crashes) — an intervention's world does not depend on the affected action — and, from each affected action's t_a to t_a + H, its candidates:
 world 0 cloned per candidate, with the twin worlds' candidates *forked* from them only when A comes within contact
 reach of the cause (until then they are the same simulation; ``TwinSweep``). The profile W is learnt from world
 0's candidates (``profiles``) and scores every world. (In world 0 nothing is intervened, so its state at t_a
@@ -43,7 +59,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from simcars.envs import Action, Outcome, World, WorldConfig
-from simcars.envs.extraction import TimedAction
+from simcars.envs.contacts import boxes_overlap
+from simcars.envs.extraction import TimedAction, recorded_speed
 from simcars.envs.planner import (Candidates, Plan, RewardProfile, first_best, planning_candidates,
                                   reward_features, rewards)
 from simcars.replay import ConfigError, Recording, SceneError
@@ -52,22 +69,38 @@ from .profiles import (LearntProfile, RecordedTimeline, action_dict, action_dist
                        outcome_row)
 
 __all__ = ["TWIN_FORMS", "AffectedAction", "AffectedResult", "CausingAction", "PairResult", "TwinSweep",
-           "action_in_force", "affected_action", "causing_action", "run_twin_tests", "twin_tests"]
+           "action_in_force", "affected_action", "causing_action", "held_action", "kept_action", "run_twin_tests",
+           "twin_tests"]
 
 #: The two twin-world forms.
 TWIN_FORMS = ("asymmetric", "symmetric")
-def action_in_force(actions: Sequence[TimedAction], frame: int) -> int | None:
-    """Index k ≥ 1 of the action in force at ``frame`` (start_k < frame and (k last or start_{k+1} ≥ frame)), or
-    None (action 0 is never a cause, §12.11)."""
-    for k in range(1, len(actions)):
+def action_in_force(actions: Sequence[TimedAction], frame: int, first_action: bool = True) -> int | None:
+    """Index k of the action in force at ``frame`` (start_k < frame and (k last or start_{k+1} ≥ frame)), or None;
+    with ``first_action`` False action 0 is never a cause (the reference, §12.11)."""
+    for k in range(0 if first_action else 1, len(actions)):
         if actions[k].start_frame < frame and (k == len(actions) - 1 or actions[k + 1].start_frame >= frame):
             return k
     return None
 
 
+def held_action(recording: Recording, agent_id: int, action: TimedAction) -> TimedAction:
+    """What an agent did before its first extracted ``action``, as far as the record shows: keep the recorded
+    longitudinal speed (m/s, at least 0) and the lane of the action's start, from that start on."""
+    track = recording.track(agent_id)
+    start = int(action.start_frame)
+    speed = recorded_speed(track, recording.meta.dataset, recording.meta.frame_rate)[start - track.first_frame]
+    return TimedAction(start, max(float(speed), 0.0), start, action.lane, start)
+
+
+def kept_action(recording: Recording, agent_id: int, actions: Sequence[TimedAction], index: int) -> TimedAction:
+    """The action an agent keeps in the counterfactual of its action ``index``: action ``index`` − 1, or for
+    action 0 its ``held_action``."""
+    return actions[index - 1] if index else held_action(recording, agent_id, actions[0])
+
+
 @dataclass(frozen=True)
 class CausingAction:
-    """Agent ``agent_id``'s action ``index`` (≥ 1, ``action``) in force at the affected action's start, and the
+    """Agent ``agent_id``'s action ``index`` (``action``) in force at the affected action's start, and the
     previous action it keeps in the counterfactual world; the intervention starts at ``start_frame`` = t_c."""
 
     agent_id: int
@@ -80,18 +113,19 @@ class CausingAction:
         return int(self.action.start_frame)
 
 
-def causing_action(recording: Recording, agent_id: int, actions: Sequence[TimedAction],
-                   frame: int) -> CausingAction | None:
-    """The CausingAction of ``agent_id`` at affected frame ``frame``, or None when it has no action k ≥ 1 in force,
-    its record does not cover ``frame`` (it has left), or its action starts where it cannot be simulated."""
-    k = action_in_force(actions, frame)
+def causing_action(recording: Recording, agent_id: int, actions: Sequence[TimedAction], frame: int,
+                   first_action: bool = True) -> CausingAction | None:
+    """The CausingAction of ``agent_id`` at affected frame ``frame``, or None when it has no action in force (none
+    but action 0 when ``first_action`` is False), its record does not cover ``frame`` (it has left), or its action
+    starts where it cannot be simulated. The previous action is ``kept_action``."""
+    k = action_in_force(actions, frame, first_action)
     if k is None:
         return None
     track = recording.track(agent_id)
     start = int(actions[k].start_frame)
     if track.last_frame < frame or not track.first_frame < start < track.last_frame:
         return None
-    return CausingAction(int(agent_id), k, actions[k], actions[k - 1])
+    return CausingAction(int(agent_id), k, actions[k], kept_action(recording, agent_id, actions, k))
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +133,11 @@ class PairResult:
     """One twin-world test: cause (agent, action index) → effect (agent, action index) in twin form ``twin``.
 
     Attributes:
-        impact: d_a(factual best, counterfactual best) (NaN when both best speeds are 0).  linked: impact > λ_a.
+        impact: d_a(factual best, counterfactual best) (NaN when both best speeds are 0).
+        cause_crashed: C's first collision (|F_env| > F_lim) in its counterfactual world, where A follows its
+            record, came by A's t_a + H and was with someone other than A (module docstring, "Crashed
+            counterfactuals").
+        linked: ``links_at(threshold)``.
         factual_best, counterfactual_best: A's best candidate (Action) in each world; *_index: their indices.
         factual_outcome, counterfactual_outcome: their simulated outcomes (plain dicts).
     """
@@ -118,10 +156,23 @@ class PairResult:
     counterfactual_index: int
     factual_outcome: dict
     counterfactual_outcome: dict
+    cause_crashed: bool = False
+    discard_crashed: bool = True
+
+    def links_at(self, threshold: float) -> bool:
+        """Whether the pair links at λ_a = ``threshold`` (``decide``)."""
+        return self.decide(self.impact, self.cause_crashed, threshold, self.discard_crashed)
+
+    @staticmethod
+    def decide(impact: float, cause_crashed: bool, threshold: float, discard_crashed: bool) -> bool:
+        """The link rule: impact > λ_a (strict; NaN never links), and C did not crash in its counterfactual world
+        unless crashed counterfactuals are kept (``discard_crashed`` False)."""
+        return bool(impact > threshold) and not (cause_crashed and discard_crashed)
 
     def as_dict(self, frame_rate: float = 25.0, first_frame: int = 0) -> dict:
         return {"cause_id": self.cause_id, "cause_action": self.cause_index, "effect_id": self.effect_id,
-                "effect_action": self.effect_index, "twin": self.twin, "impact": self.impact, "linked": self.linked,
+                "effect_action": self.effect_index, "twin": self.twin, "impact": self.impact,
+                "cause_crashed": self.cause_crashed, "linked": self.linked,
                 "factual_best": action_dict(self.factual_best, frame_rate, first_frame),
                 "counterfactual_best": action_dict(self.counterfactual_best, frame_rate, first_frame),
                 "factual_outcome": dict(self.factual_outcome),
@@ -198,7 +249,8 @@ class TwinSweep:
     The World starts at the earliest t_c (or t_a) with world 0 the recorded world; each distinct intervention of
     the causes gets its world at its t_c — world 0 cloned, since until t_c nothing differs — and keeps it until
     the last affected action that needs it has started (an intervention's world does not depend on the affected
-    action: everyone else replays the log). At an affected action's t_a its worlds join: world 0 cloned per
+    action: everyone else replays the log), a counterfactual one until that action has ended: C's first crash
+    there (``_record_crashes``) decides ``PairResult.cause_crashed``. At an affected action's t_a its worlds join: world 0 cloned per
     candidate, and per cause a *carrier* — the intervention's world with A removed. Candidate k of a twin world w
     follows candidate k of world 0 exactly as long as A stays out of contact reach (sum of the half diagonals) of
     C — C's simulated box in the carrier and C's recorded box in world 0 — since only contacts couple A to C before
@@ -210,12 +262,13 @@ class TwinSweep:
     """
 
     def __init__(self, recording: Recording, affected: Sequence[AffectedAction], twin: str, config: WorldConfig,
-                 body_pool: Sequence[int] | None = None):
+                 body_pool: Sequence[int] | None = None, metrics: RewardProfile | None = None):
         if twin not in TWIN_FORMS:
             raise ConfigError(f"twin must be one of {TWIN_FORMS}, got {twin!r}")
         if not affected:
             raise ConfigError("a TwinSweep needs at least one affected action")
         self.twin, self.affected = twin, list(affected)
+        self.metrics = metrics or RewardProfile()
         causes = [c for a in affected for c in a.causes]
         first = min([*(a.start_frame for a in affected), *(c.start_frame for c in causes)])
         last = max(a.end_frame for a in affected)
@@ -229,30 +282,32 @@ class TwinSweep:
         for a in affected:
             for cause in a.causes:
                 for key in self._keys(cause):
-                    known = interventions.get(key, (cause, a.start_frame))[1]
-                    interventions[key] = (cause, max(known, a.start_frame))
+                    last_use = a.end_frame if key[2] == "counterfactual" else a.start_frame    # crashes: to t_a + H
+                    known = interventions.get(key, (cause, last_use))[1]
+                    interventions[key] = (cause, max(known, last_use))
         self._starting: dict[int, list[tuple[tuple[int, int, str], CausingAction]]] = {}     # t_c → interventions
-        self._expiring: dict[int, list[tuple[int, int, str]]] = {}                          # last t_a → interventions
+        self._expiring: dict[int, list[tuple[int, int, str]]] = {}                          # last use → interventions
         for key, (cause, last_use) in interventions.items():
             self._starting.setdefault(cause.start_frame, []).append((key, cause))
             self._expiring.setdefault(last_use, []).append(key)
         self._row: dict[tuple[int, int, str], int] = {}          # intervention → its row in the World, while alive
+        self._crashes: dict[tuple[int, int, str], frozenset] = {}           # key → partners in C's first crash
 
     def _keys(self, cause: CausingAction) -> list[tuple[int, int, str]]:
         variants = ("counterfactual", "factual") if self.twin == "symmetric" else ("counterfactual",)
         return [(cause.agent_id, cause.index, v) for v in variants]
 
-    def run(self) -> dict[tuple[int, int], tuple[Plan, int]]:
+    def run(self) -> dict[tuple[int, int], tuple[Plan, int, np.ndarray]]:
         """(agent, index) → (Plan of the affected action's candidates in its twin worlds, as ``simulate_candidates``
         would give for worlds [recorded, counterfactuals..., symmetric factuals...]; candidate world-steps
-        simulated)."""
+        simulated; per cause whether C crashed in its counterfactual world, ``PairResult.cause_crashed``)."""
         waiting = sorted(self.affected, key=lambda a: (a.start_frame, a.agent_id, a.index))
         live: list[_Job] = []
         plans = {}
         while waiting or live:
             frame = self.world.frame
             for job in [j for j in live if j.affected.end_frame == frame]:
-                plans[job.affected.key] = (self._finish(job), job.world_steps)
+                plans[job.affected.key] = (self._finish(job), job.world_steps, self._crashed(job))
                 live.remove(job)
                 self._drop(job.rows, live)
             self._intervene(frame)
@@ -332,6 +387,7 @@ class TwinSweep:
         rows = [np.concatenate([j.base, j.carriers]) for j in live]
         before = self.world.select(np.concatenate(rows)) if live else None
         self.world.step()
+        self._record_crashes()
         forks, offset = [], 0
         for job, mine in zip(live, rows):
             job.world_steps += len(job.rows)
@@ -372,7 +428,36 @@ class TwinSweep:
             if shared is not None:
                 shaped[name][w + 1, k] = shared[name]
         outcome = Outcome(*(shaped[name] for name in fields), body_ids=np.array([agent]), frame=self.world.frame)
-        return Plan(job.candidates, outcome, reward_features(outcome, RewardProfile()), None, None)
+        return Plan(job.candidates, outcome, reward_features(outcome, self.metrics), None, None)
+
+    def _record_crashes(self) -> None:
+        """For every counterfactual intervention whose C collides (|F_env| > F_lim) for the first time now, note the
+        state bodies its box overlaps (None for a body outside the state: a replayed one)."""
+        keys = [key for key in self._row if key[2] == "counterfactual" and key not in self._crashes]
+        if not keys:
+            return
+        s = self.world.state
+        rows = np.array([self._row[key] for key in keys])
+        columns = np.array([self.world.column(key[0]) for key in keys])
+        force = np.hypot(s.env_fx[rows, columns], s.env_fy[rows, columns])
+        half_length, half_width = self.world.geometry.half_length, self.world.geometry.half_width
+        for n in np.flatnonzero(force > self.metrics.force_limit):
+            row, c = rows[n], columns[n]
+            others = np.flatnonzero(s.present[row] == 1)
+            others = others[others != c]
+            hit = boxes_overlap(*(np.full(len(others), v) for v in (s.px[row, c], s.py[row, c], s.cos_h[row, c],
+                                                                      s.sin_h[row, c], half_length[c],
+                                                                      half_width[c])),
+                                s.px[row, others], s.py[row, others], s.cos_h[row, others], s.sin_h[row, others],
+                                half_length[others], half_width[others])
+            self._crashes[keys[n]] = frozenset(int(i) for i in self.world.body_ids[others[hit]]) or frozenset({None})
+
+    def _crashed(self, job: _Job) -> np.ndarray:
+        """(causes,) bool: C's first crash in its counterfactual world (where A follows its record), by t_a + H, was
+        with someone but A."""
+        agent = job.affected.agent_id
+        return np.array([bool(self._crashes.get((c.agent_id, c.index, "counterfactual"), frozenset()) - {agent})
+                         for c in job.affected.causes], dtype=bool)
 
     def _drop(self, rows: np.ndarray, live: list[_Job]) -> None:
         """Remove worlds ``rows`` (a finished job's, or interventions no action needs any more) and renumber the
@@ -406,9 +491,10 @@ def affected_action(recording: Recording, agent_id: int, actions: Sequence[Timed
 
 
 def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, threshold: float = 0.0,
-                   twin: str = "symmetric", config: WorldConfig | None = None,
+                   twin: str = "asymmetric", config: WorldConfig | None = None,
                    timeline: RecordedTimeline | None = None, profile: RewardProfile | None = None,
-                   body_pool: Sequence[int] | None = None) -> tuple[dict[tuple[int, int], AffectedResult], dict]:
+                   body_pool: Sequence[int] | None = None, discard_crashed: bool = True,
+                   metrics: RewardProfile | None = None) -> tuple[dict[tuple[int, int], AffectedResult], dict]:
     """Learn the profile of every affected action and run the twin test of each of its causes, all in one
     TwinSweep. Returns ((agent, index) → AffectedResult, timing {"learning", "twin_worlds"} in seconds: the
     sweep's wall time split by candidate world-steps — world 0's candidates count as learning — plus the observed
@@ -419,6 +505,8 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
         timeline: RecordedTimeline for the observed outcomes (built over the actions when not given).
         profile: use this profile instead of learning one (the learnt-profile report is still computed).
         body_pool: bodies the World may contain (default: every track of the recording).
+        discard_crashed: a pair whose C crashed in its counterfactual world never links (``PairResult``).
+        metrics: the reward metrics' constants (``RewardProfile`` without weights; default ``RewardProfile()``).
     """
     if twin not in TWIN_FORMS:
         raise ConfigError(f"twin must be one of {TWIN_FORMS}, got {twin!r}")
@@ -431,20 +519,21 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
                                     max(a.end_frame for a in affected), body_pool, config,
                                     observed_ids=sorted({a.agent_id for a in affected}))
     observed = time.perf_counter()
-    sweep = TwinSweep(recording, affected, twin, config, body_pool)
+    sweep = TwinSweep(recording, affected, twin, config, body_pool, metrics)
     plans = sweep.run()
     swept = time.perf_counter() - observed
-    total_steps = sum(steps for _, steps in plans.values())
-    learning_steps = sum(len(plan.candidates) * a.horizon for a in affected for plan in [plans[a.key][0]])
+    total_steps = sum(steps for _, steps, _ in plans.values())
+    learning_steps = sum(len(plans[a.key][0].candidates) * a.horizon for a in affected)
     learning_share = swept * learning_steps / max(total_steps, 1)
     timing = {"learning": observed - tic + learning_share, "twin_worlds": swept - learning_share}
     rate = recording.meta.frame_rate
     results = {}
     for a in affected:
-        plan, steps = plans[a.key]
+        plan, steps, crashed = plans[a.key]
         tic = time.perf_counter()
         learnt = fit_profile(plan, timeline.observed(a.agent_id, a.start_frame, a.horizon), a.action,
-                             body_id=a.agent_id, action_index=a.index, horizon=a.horizon, frame_rate=rate)
+                             body_id=a.agent_id, action_index=a.index, horizon=a.horizon, frame_rate=rate,
+                             metrics=metrics)
         fitted = time.perf_counter()
         best = first_best(rewards(plan.features, learnt.profile if profile is None else profile))
         pairs = []
@@ -455,12 +544,14 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
             f, c = int(best[factual_world]), int(best[counter_world])
             factual, counter = plan.candidates.action(f), plan.candidates.action(c)
             impact = float(action_distance(factual, counter, rate))
+            linked = PairResult.decide(impact, bool(crashed[n]), threshold, discard_crashed)
             pairs.append(PairResult(
                 cause_id=cause.agent_id, cause_index=cause.index, effect_id=a.agent_id, effect_index=a.index,
-                twin=twin, threshold=float(threshold), impact=impact, linked=bool(impact > threshold),
+                twin=twin, threshold=float(threshold), impact=impact, linked=linked,
                 factual_best=factual, counterfactual_best=counter, factual_index=f, counterfactual_index=c,
                 factual_outcome=outcome_row(plan.outcome, factual_world, f),
-                counterfactual_outcome=outcome_row(plan.outcome, counter_world, c)))
+                counterfactual_outcome=outcome_row(plan.outcome, counter_world, c),
+                cause_crashed=bool(crashed[n]), discard_crashed=discard_crashed))
         timing["learning"] += fitted - tic
         timing["twin_worlds"] += time.perf_counter() - fitted
         results[a.key] = AffectedResult(learnt, tuple(pairs), sweep.bodies, plan.features.shape[0],
@@ -469,12 +560,14 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
 
 
 def twin_tests(recording: Recording, affected_id: int, actions: Sequence[TimedAction], index: int,
-               causes: Sequence[CausingAction] = (), *, threshold: float = 0.0, twin: str = "symmetric",
+               causes: Sequence[CausingAction] = (), *, threshold: float = 0.0, twin: str = "asymmetric",
                config: WorldConfig | None = None, timeline: RecordedTimeline | None = None,
-               profile: RewardProfile | None = None, body_pool: Sequence[int] | None = None) -> AffectedResult:
+               profile: RewardProfile | None = None, body_pool: Sequence[int] | None = None,
+               discard_crashed: bool = True, metrics: RewardProfile | None = None) -> AffectedResult:
     """``run_twin_tests`` of one affected action: action ``index`` of ``affected_id``'s extracted ``actions`` with
     ``causes`` (arguments as ``run_twin_tests``)."""
     affected = affected_action(recording, affected_id, actions, index, causes)
     results, _ = run_twin_tests(recording, [affected], threshold=threshold, twin=twin, config=config,
-                                timeline=timeline, profile=profile, body_pool=body_pool)
+                                timeline=timeline, profile=profile, body_pool=body_pool,
+                                discard_crashed=discard_crashed, metrics=metrics)
     return results[affected.key]

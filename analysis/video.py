@@ -6,8 +6,9 @@ video is real time: at ``fps`` frames per second, video frame n shows recorded f
 (rate: the recording's frame rate, Hz), up to the window's last frame.
 
 Counterfactual (``Counterfactual(C, k)``): the world in which vehicle C did not take its action k — from t_c, the
-start of k, C is simulated holding its previous action k − 1 (the intervention of the twin-world test,
-``do(C, a_{k−1}, t_c, causing=True)``; C's actions extracted as ``simcars analyse`` does) while every other
+start of k, C is simulated holding its previous action k − 1 (for k = 0 the speed and lane its record starts
+with: the intervention of the twin-world test, ``do(C, twins.kept_action(...), t_c, causing=True)``; C's actions
+extracted as ``simcars analyse`` does) while every other
 vehicle replays its log. C's counterfactual box is blended over the replay with OVERLAY_ALPHA, in the
 renderer's colour of a controlled agent (green).
 
@@ -32,6 +33,8 @@ from simcars.envs.extraction import ExtractionParams, extract_actions
 from simcars.envs.render import ROLE_COLOURS, Renderer
 from simcars.replay import ConfigError, Recording, SceneError
 from simcars.replay.atomic import atomic_paths
+
+from .twins import kept_action
 
 __all__ = ["Counterfactual", "OVERLAY_ALPHA", "recording_window", "render_video", "video_frames", "write_video"]
 
@@ -84,14 +87,12 @@ def _counterfactual_action(recording: Recording, counterfactual: Counterfactual,
     cause, k = counterfactual.cause_id, counterfactual.action_index
     recording.track(cause)                                        # SceneError naming the recording's ids
     actions = extract_actions(recording, cause, ExtractionParams(), unwrap_heading=WorldConfig().unwrap_heading)
-    if not 1 <= k < len(actions):
-        raise ConfigError(f"vehicle {cause} has {len(actions)} action(s), 0..{len(actions) - 1}; the counterfactual "
-                          f"needs an action index from 1 (action 0 has no previous action to keep) to "
-                          f"{len(actions) - 1}, got {k}")
+    if not 0 <= k < len(actions):
+        raise ConfigError(f"vehicle {cause} has {len(actions)} action(s), 0..{len(actions) - 1}; got action {k}")
     t_c = int(actions[k].start_frame)
     if t_c > last:
         raise ConfigError(f"vehicle {cause}'s action {k} starts at frame {t_c}, after the window's last frame {last}")
-    return actions[k - 1].action, t_c
+    return kept_action(recording, cause, actions, k).action, t_c
 
 
 def video_frames(recording: Recording, first: int, last: int, *, fps: float | None = None,

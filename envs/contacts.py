@@ -61,7 +61,7 @@ def _local_bounds_overlap(ax, ay, a_cos, a_sin, a_hl, a_hw, bx, by):
 
 
 #: Slack (m) of the world-bounds prefilter, so that rounding never drops a pair the exact test would keep.
-_BOUNDS_SLACK = 1e-6
+BOUNDS_SLACK = 1e-6
 
 
 def world_extents(cos_h, sin_h, half_length, half_width):
@@ -72,13 +72,13 @@ def world_extents(cos_h, sin_h, half_length, half_width):
 
 def bounds_near(dx, dy, a_extents, b_extents):
     """Condition (2) from the centre offsets and the half extents (``world_extents``) of both boxes, widened by
-    ``_BOUNDS_SLACK``: bool of the broadcast shape."""
-    return ((np.abs(dx) <= a_extents[0] + b_extents[0] + _BOUNDS_SLACK)
-            & (np.abs(dy) <= a_extents[1] + b_extents[1] + _BOUNDS_SLACK))
+    ``BOUNDS_SLACK``: bool of the broadcast shape."""
+    return ((np.abs(dx) <= a_extents[0] + b_extents[0] + BOUNDS_SLACK)
+            & (np.abs(dy) <= a_extents[1] + b_extents[1] + BOUNDS_SLACK))
 
 
 def _world_bounds_near(a_px, a_py, a_cos, a_sin, a_hl, a_hw, b_px, b_py, b_cos, b_sin, b_hl, b_hw):
-    """Condition (2) from the centres and half extents, without corners, widened by ``_BOUNDS_SLACK``: (P,) bool."""
+    """Condition (2) from the centres and half extents, without corners, widened by ``BOUNDS_SLACK``: (P,) bool."""
     return bounds_near(a_px - b_px, a_py - b_py, world_extents(a_cos, a_sin, a_hl, a_hw),
                        world_extents(b_cos, b_sin, b_hl, b_hw))
 
@@ -227,8 +227,8 @@ def distance_headway(dx, dy, distance2, cos_i, sin_i, half_width_sum2, valid=Non
 
     Pair arrays put the other body j on the FIRST axis (a reduction over a leading axis is fast in numpy):
         dx, dy: (N_j, ..., N_i) offsets p_j − p_i (m); distance2 = dx² + dy².
-        cos_i, sin_i: (..., N_i) heading of body i.  half_width_sum2: (N_j, 1, N_i) or broadcastable
-            (w_i/2 + w_j/2)² (m²).
+        cos_i, sin_i: (..., N_i) heading of body i.  half_width_sum2: (w_i/2 + w_j/2)² (m²), broadcastable to
+            the pair arrays (e.g. (N_j, N_i) for pair arrays (N_j, N_i) or (N_j, 1, N_i) for (N_j, B, N_i)).
         valid: (N_j, ..., N_i) bool (or broadcastable), whether the pair counts (j present); None: every pair.
             The pair (i, i) never counts (s = 0).
     Returns (..., N_i) headways.
@@ -243,18 +243,6 @@ def distance_headway(dx, dy, distance2, cos_i, sin_i, half_width_sum2, valid=Non
     pair -= HEADWAY_CAP
     pair *= ahead
     return pair.min(axis=0) + HEADWAY_CAP
-
-
-def collision_candidates(distance2, reach2, valid):
-    """Ordered pairs (i, j) whose centre distance is at most the sum of the half diagonals (test condition 1):
-    index arrays (b, i, j) from the (N_j, B, N_i) ``distance2`` = |p_j − p_i|² (m²); ``reach2`` (N_j, 1, N_i)
-    squared sums of half diagonals (m²); ``valid`` bool, broadcastable, must exclude i = j."""
-    near = (distance2 <= reach2) & valid
-    if not near.any():
-        empty = np.zeros(0, dtype=np.int64)
-        return empty, empty, empty
-    j, b, i = np.nonzero(near)
-    return b, i, j
 
 
 def pair_contact_forces(a, o, a_velocity, o_velocity, a_mass, o_mass, dt: float, exact: bool = True,
@@ -297,7 +285,8 @@ def collision_forces(px, py, vx, vy, cos_h, sin_h, half_length, half_width, mass
 
     Args:
         px, py, vx, vy, cos_h, sin_h: (B, N) body states (m, m/s).  half_length, half_width, mass: (N,).
-        pairs: (b, i, j) index arrays (P,) of candidate ordered pairs (``collision_candidates``).
+        pairs: (b, i, j) index arrays (P,) of candidate ordered pairs, i ≠ j (``environment`` passes those that
+            pass test conditions 1 and 2: ``kernels.headways_and_contact_pairs``).
         dt: step (s).  exact: contact geometry of the corner rule (see ``contact``).
         model: "corner" (``contact``, spec §3.4) or "penetration" (``penetration_contact``).
     Returns (F_x, F_y, τ) each (B, N); pairs that do not overlap contribute nothing.

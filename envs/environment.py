@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contacts import (HEADWAY_CAP, bounds_near, collision_candidates, collision_forces, distance_headway,
-                       pair_contact_forces, world_extents)
+from .contacts import BOUNDS_SLACK, HEADWAY_CAP, collision_forces, distance_headway, pair_contact_forces
 from .dynamics import drag_force
+from .kernels import entry_contact_pairs, headways_and_contact_pairs, replayed_contact_pairs
 from .replayed import ReplayedFrame
 from .vehicles import BodyParams
 
@@ -28,24 +28,16 @@ from .vehicles import BodyParams
 @dataclass(frozen=True, eq=False)
 class BodyGeometry:
     """Pair constants of N bodies derived once from BodyParams: half length / width / diagonal (N,) m; the squared
-    half-width sums (w_i/2 + w_j/2)², the squared half-diagonal sums (m²) and the mask of distinct pairs, each
-    (N_j, 1, N_i) (the other body j first, see ``contacts.distance_headway``)."""
+    half-width sums (w_i/2 + w_j/2)² and the squared half-diagonal sums (m²), each (N, N) and symmetric (so either
+    axis may be the other body j's)."""
 
     half_length: np.ndarray
     half_width: np.ndarray
     half_diagonal: np.ndarray
     half_width_sum2: np.ndarray
     reach2: np.ndarray
-    distinct: np.ndarray
     mass: np.ndarray
     drag_area: np.ndarray
-
-    def take(self, columns: np.ndarray) -> BodyGeometry:
-        """The geometry of the bodies at ``columns`` only."""
-        pairs = np.ix_(columns, [0], columns)
-        return BodyGeometry(self.half_length[columns], self.half_width[columns], self.half_diagonal[columns],
-                            self.half_width_sum2[pairs], self.reach2[pairs], self.distinct[pairs], self.mass[columns],
-                            self.drag_area[columns])
 
     @classmethod
     def of(cls, params: BodyParams) -> BodyGeometry:
@@ -53,10 +45,9 @@ class BodyGeometry:
         half_width = 0.5 * params.width
         half_diagonal = np.hypot(half_length, half_width)
         return cls(half_length=half_length, half_width=half_width, half_diagonal=half_diagonal,
-                   half_width_sum2=((half_width[:, None] + half_width[None, :]) ** 2)[:, None, :],
-                   reach2=((half_diagonal[:, None] + half_diagonal[None, :]) ** 2)[:, None, :],
-                   distinct=~np.eye(len(params), dtype=bool)[:, None, :], mass=params.mass,
-                   drag_area=params.drag_area)
+                   half_width_sum2=(half_width[:, None] + half_width[None, :]) ** 2,
+                   reach2=(half_diagonal[:, None] + half_diagonal[None, :]) ** 2,
+                   mass=params.mass, drag_area=params.drag_area)
 
 
 def environment(px, py, vx, vy, cos_h, sin_h, present, velocity_known, geometry: BodyGeometry, dt: float,
@@ -75,19 +66,9 @@ def environment(px, py, vx, vy, cos_h, sin_h, present, velocity_known, geometry:
     everyone = bool(moving.all())
     fx = drag_x if everyone else np.where(moving, drag_x, 0.0)
     fy = drag_y if everyone else np.where(moving, drag_y, 0.0)
-    dx = px.T[:, :, None] - px                               # (N_j, B, N_i): p_j − p_i
-    dy = py.T[:, :, None] - py
-    distance2 = dx * dx
-    distance2 += dy * dy
-    if everyone:
-        pair, linked = None, geometry.distinct
-    else:
-        pair = present.T[:, :, None] & present
-        linked = pair & moving.T[:, :, None] & moving & geometry.distinct
-    headway = distance_headway(dx, dy, distance2, cos_h, sin_h, geometry.half_width_sum2, pair)
-    ex, ey = world_extents(cos_h, sin_h, geometry.half_length, geometry.half_width)          # (B, N)
-    near = bounds_near(dx, dy, (ex.T[:, :, None], ey.T[:, :, None]), (ex, ey))
-    candidates = collision_candidates(distance2, geometry.reach2, linked & near)
+    headway, *candidates = headways_and_contact_pairs(px, py, cos_h, sin_h, present, moving, geometry.half_length,
+                                                      geometry.half_width, geometry.half_width_sum2, geometry.reach2,
+                                                      HEADWAY_CAP, BOUNDS_SLACK)
     cx, cy, tau = collision_forces(px, py, vx, vy, cos_h, sin_h, geometry.half_length, geometry.half_width,
                                    geometry.mass, candidates, dt, exact_contact, contact_model)
     return fx + cx, fy + cy, tau, headway
@@ -108,14 +89,8 @@ def entry_forces(px, py, vx, vy, cos_h, sin_h, present, velocity_known, worlds, 
     moving = present & velocity_known
     mine = moving[worlds, bodies]
     drag_x, drag_y = drag_force(vx[worlds, bodies], vy[worlds, bodies], geometry.drag_area[bodies])
-    dx = px.T[:, worlds] - px[worlds, bodies]                  # (N_j, M): p_j − p_i
-    dy = py.T[:, worlds] - py[worlds, bodies]
-    distance2 = dx * dx
-    distance2 += dy * dy
-    linked = moving.T[:, worlds] & mine & geometry.distinct[:, 0, bodies]
-    ex, ey = world_extents(cos_h, sin_h, geometry.half_length, geometry.half_width)          # (B, N)
-    near = bounds_near(dx, dy, (ex.T[:, worlds], ey.T[:, worlds]), (ex[worlds, bodies], ey[worlds, bodies]))
-    j, m = np.nonzero((distance2 <= geometry.reach2[:, 0, bodies]) & linked & near)
+    m, j = entry_contact_pairs(px, py, cos_h, sin_h, moving, worlds, bodies, geometry.half_length, geometry.half_width,
+                               geometry.reach2, BOUNDS_SLACK)
     groups = []
     if len(m):
         b, i, g = worlds[m], bodies[m], geometry
@@ -144,32 +119,20 @@ _SWEEP_SLACK = 1e-6
 
 def _replayed_pairs(px, py, cos_h, sin_h, vx, vy, mine, worlds, bodies, geometry, replayed: ReplayedFrame):
     """Candidate contact pairs of the entries with the replayed bodies: (entry m, the entry's ``_pair_side``, the
-    replayed body's ``_pair_side``), 19 flat (P,) arrays (only the empty m when there is none). Candidates come from a sweep
-    over x (replayed bodies within the largest contact reach of an entry), then the pair prefilter of
-    ``environment``: centre distance ≤ the sum of the half diagonals."""
-    order = np.argsort(replayed.px, kind="stable")
-    xs = replayed.px[order]
-    x_i = px[worlds, bodies]
-    half_diagonal = geometry.half_diagonal
-    reach = half_diagonal.max() + replayed.half_diagonal.max() + _SWEEP_SLACK
-    lo = np.searchsorted(xs, x_i - reach, side="left")
-    counts = np.where(mine, np.searchsorted(xs, x_i + reach, side="right") - lo, 0)
-    total = int(counts.sum())
-    m = np.repeat(np.arange(len(x_i)), counts)
-    offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    k = order[np.repeat(lo, counts) + offsets]
+    replayed body's ``_pair_side``), 19 flat (P,) arrays (only the empty m when there is none). Candidates come from
+    a sweep over x (replayed bodies within the largest contact reach of an entry), then contact test conditions 1
+    and 2 (``kernels.replayed_contact_pairs``)."""
+    g, r = geometry, replayed
+    order = np.argsort(r.px, kind="stable")
+    window = g.half_diagonal.max() + r.half_diagonal.max() + _SWEEP_SLACK
+    m, k = replayed_contact_pairs(px[worlds, bodies], py[worlds, bodies], cos_h[worlds, bodies], sin_h[worlds, bodies],
+                                  g.half_length[bodies], g.half_width[bodies], g.half_diagonal[bodies], mine, order,
+                                  r.px, r.py, r.cos_h, r.sin_h, r.moving, r.half_length, r.half_width, r.half_diagonal,
+                                  window, BOUNDS_SLACK)
+    if not len(m):
+        return (m,)
     b, i = worlds[m], bodies[m]
-    dx = replayed.px[k] - px[b, i]
-    dy = replayed.py[k] - py[b, i]
-    distance2 = dx * dx
-    distance2 += dy * dy
-    near = (distance2 <= (half_diagonal[i] + replayed.half_diagonal[k]) ** 2) & replayed.moving[k]
-    if not near.any():
-        return (m[near],)
-    m, k, b, i = m[near], k[near], b[near], i[near]
-    r = replayed
-    return (m, *_pair_side(px, py, cos_h, sin_h, vx, vy, b, i, geometry.half_length[i], geometry.half_width[i],
-                           geometry.mass[i]),
+    return (m, *_pair_side(px, py, cos_h, sin_h, vx, vy, b, i, g.half_length[i], g.half_width[i], g.mass[i]),
             r.px[k], r.py[k], r.cos_h[k], r.sin_h[k], r.half_length[k], r.half_width[k], r.vx[k], r.vy[k], r.mass[k])
 
 
@@ -189,7 +152,7 @@ def entry_headways(px, py, cos_h, sin_h, present, worlds, bodies, geometry: Body
     distance2 += dy * dy
     cos_i, sin_i = cos_h[worlds, bodies], sin_h[worlds, bodies]
     pair = present.T[:, worlds] & present[worlds, bodies]
-    headway = distance_headway(dx, dy, distance2, cos_i, sin_i, geometry.half_width_sum2[:, 0, bodies], pair)
+    headway = distance_headway(dx, dy, distance2, cos_i, sin_i, geometry.half_width_sum2[:, bodies], pair)
     if replayed is not None and len(replayed):
         dx = replayed.px[:, None] - px[worlds, bodies]         # (K, M)
         dy = replayed.py[:, None] - py[worlds, bodies]

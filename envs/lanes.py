@@ -20,10 +20,14 @@ otherwise project on the last segment extended. (highD bands project on their ce
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from simcars.replay import RoadMap
 from simcars.replay.roadmap import BOUNDARY_TOLERANCE
+
+from .kernels import band_containment, lane_transitions
 
 #: How far (m) beyond a lane's end its successor chains reach, and how many lanes deep.
 SUCCESSOR_REACH = 500.0
@@ -61,7 +65,6 @@ class LaneIndex:
             self._x_lo = np.array([o[:, 0].min() for o in outlines]) - BOUNDARY_TOLERANCE
             self._x_hi = np.array([o[:, 0].max() for o in outlines]) + BOUNDARY_TOLERANCE
             self._centre_y = np.array([lane.centre[0, 1] for lane in lanes])
-            self._same_x = bool(np.all(self._x_lo == self._x_lo[0]) and np.all(self._x_hi == self._x_hi[0]))
         elif lanes:
             self._build_polygons(outlines)
             self._build_chains(lanes)
@@ -83,22 +86,19 @@ class LaneIndex:
         if len(self.ids) == 0:
             return np.zeros((0,) + x.shape, dtype=bool)
         if self.bands:
-            shape = (len(self.ids),) + (1,) * x.ndim
-            inside = (y >= self._y_lo.reshape(shape)) & (y <= self._y_hi.reshape(shape))
-            if self._same_x:
-                inside &= (x >= self._x_lo[0]) & (x <= self._x_hi[0])
-            else:
-                inside &= (x >= self._x_lo.reshape(shape)) & (x <= self._x_hi.reshape(shape))
-            return inside
+            inside = band_containment(x.ravel(), y.ravel(), self._x_lo, self._x_hi, self._y_lo, self._y_hi)
+            return inside.reshape((len(self.ids),) + x.shape)
         return np.moveaxis(self._contains_polygons(x, y), -1, 0)
 
     def transitions(self, old: np.ndarray, new: np.ndarray) -> np.ndarray:
         """Signed lane transition LT (spec §5.2) between containment sets ``old`` and ``new`` (L, ...): +1 if some
         new lane is the left neighbour of some old lane, −1 if a right neighbour, 0 if neither or both. int64."""
-        padded = np.concatenate([new, np.zeros((1,) + new.shape[1:], dtype=bool)], axis=0)
-        moved_left = np.any(old & padded[self.left], axis=0)
-        moved_right = np.any(old & padded[self.right], axis=0)
-        return moved_left.astype(np.int64) - moved_right.astype(np.int64)
+        if old.shape != new.shape:
+            old, new = np.broadcast_arrays(old, new)
+        shape = (len(self.ids), math.prod(new.shape[1:]))
+        flat = lane_transitions(np.ascontiguousarray(old).reshape(shape), np.ascontiguousarray(new).reshape(shape),
+                                self.left, self.right)
+        return flat.reshape(new.shape[1:])
 
     # -------------------------------------------------------------------------------------------------- mapping
 

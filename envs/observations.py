@@ -28,6 +28,7 @@ from gymnasium import spaces
 from simcars.replay import ConfigError
 
 from .actions import lane_tables
+from .kernels import nearest_neighbours
 from .state import INT, REAL
 
 __all__ = ["EGO_FEATURES", "KinematicsObservation", "NEIGHBOUR_FEATURES", "STATE_FEATURES", "GlobalState",
@@ -115,12 +116,8 @@ class KinematicsObservation:
         """Write the neighbour blocks of the bodies ``columns`` (kinematics ``ego`` (6, A)) into ``out``: the
         K nearest present bodies within range, from the World's kinematics (6, N) and presence (N,)."""
         count, take = len(columns), min(self.neighbours, len(present))
-        position = np.where(present, kinematics[:2], np.nan)        # absent bodies are never within range
-        dx, dy = position[:, None, :] - ego[:2, :, None]            # (A, N) each
-        distance2 = dx * dx + dy * dy
-        key = np.where(distance2 <= self.range * self.range, distance2, np.inf)
-        key[np.arange(count), columns] = np.inf                      # not its own neighbour
-        nearest, seen = _nearest(key, take)
+        nearest, seen = nearest_neighbours(kinematics[0], kinematics[1], present, columns, self.range * self.range,
+                                           take)
         relative = kinematics[:, nearest]                            # (6, A, take)
         relative[:4] -= ego[:4, :, None]                             # x, y, vx, vy relative to the ego; cos, sin
         along, across = relative[0::2], relative[1::2]               # (x, vx, cos), (y, vy, sin)
@@ -135,20 +132,6 @@ class KinematicsObservation:
         block[:, ~seen] = 0.0
         start = len(EGO_FEATURES)
         out[:, start:start + take * len(NEIGHBOUR_FEATURES)] = block.transpose(1, 2, 0).reshape(count, -1)
-
-
-def _nearest(key: np.ndarray, take: int) -> tuple[np.ndarray, np.ndarray]:
-    """(column indices (A, take), finite (A, take)) of the ``take`` smallest entries of each row of ``key`` (A, N),
-    ascending (equal keys: lowest column first); ``key`` is overwritten. Entries beyond a row's finite keys are
-    arbitrary columns, marked not finite."""
-    rows = np.arange(len(key))
-    nearest = np.empty((len(key), take), dtype=np.int64)
-    finite = np.empty((len(key), take), dtype=bool)
-    for j in range(take):
-        nearest[:, j] = column = np.argmin(key, axis=1)
-        finite[:, j] = key[rows, column] < np.inf
-        key[rows, column] = np.inf
-    return nearest, finite
 
 
 def lane_frame(lane_index, x, y, cos_h, sin_h, lane):

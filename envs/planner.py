@@ -12,12 +12,19 @@ factual and counterfactual), the planned body is put under control with its cand
 together for the horizon (§5.2). Reward metrics (§5.3) of an outcome with lane transitions lt, final longitudinal
 speed fs (m/s), distance headway dh (m) and max environment force mef (N):
 
-    r0 = e^(−lt) / (e^(−lt) + 1)              lane change (0.5 without one)
+    r0 = e^(−|lt|) / (e^(−|lt|) + 1)          lane keeping (0.5 without a lane change, less with any)
     r1 = min(dh / (n · fs), 1)                headway, n = 2 s ("two-second rule"); fs = 0 gives 1
     r2 = e^(0.05 (fs − v_lim))                fast, v_lim = 31.3 m/s
     r3 = e^(−0.05 fs)                         slow
     r4 = 1 if mef ≤ F_lim else 0              collision-free, F_lim = 1000 N
     R  = w · (r0, r1, r2, r3, r4) + bias
+
+r0 of the reference (spec §5.3) uses the *signed* lt: a right change raises it (0.73), a left change lowers it
+(0.27), no change is 0.5, so no weight can make keeping the lane the best choice — a positive weight rewards
+moving right, a negative one moving left, and a driver who kept its lane gets a profile that changes lanes
+whenever the other metrics nearly tie (a quarter of the learnt profiles on the synthetic convoy scenes picked
+another lane than the driver's). We count lane changes in either direction (``RewardProfile.signed_lane_change``
+False); True restores the reference's metric.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ class RewardProfile:
         weights: (5,) weights of (lane change, headway, fast, slow, collision).
         bias: constant term.
         speed_limit: v_lim of r2 (m/s).  force_limit: F_lim of r4 (N).  headway_time: n of r1 (s).
+        signed_lane_change: r0 from the signed lane transitions, as the reference (module docstring).
     """
 
     weights: np.ndarray = field(default_factory=lambda: np.zeros(5))
@@ -54,6 +62,7 @@ class RewardProfile:
     speed_limit: float = 31.3
     force_limit: float = 1000.0
     headway_time: float = 2.0
+    signed_lane_change: bool = False
 
     def __post_init__(self) -> None:
         weights = np.array(self.weights, dtype=np.float64).reshape(-1)
@@ -73,7 +82,7 @@ def reward_features(outcome: Outcome, profile: RewardProfile = RewardProfile()) 
     lt = np.asarray(outcome.lane_transitions, dtype=np.float64)
     fs = np.asarray(outcome.final_speed, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r0 = 1.0 / (1.0 + np.exp(lt))
+        r0 = 1.0 / (1.0 + np.exp(lt if profile.signed_lane_change else np.abs(lt)))
         r1 = np.minimum(np.asarray(outcome.dist_headway) / (profile.headway_time * fs), 1.0)
         r2 = np.exp(0.05 * (fs - profile.speed_limit))
         r3 = np.exp(-0.05 * fs)

@@ -96,8 +96,10 @@ class WorldState:
                           np.repeat(self.lanes, n, axis=0))
 
     def take(self, worlds: np.ndarray) -> WorldState:
-        """The given worlds (index array), copied."""
-        return WorldState(self.frame, self.real[:, worlds], self.ints[:, worlds], self.lanes[worlds])
+        """The given worlds (index array), copied (C-contiguous, like every state array: ``np.take``, where fancy
+        indexing of the world axis would give a strided layout)."""
+        return WorldState(self.frame, np.take(self.real, worlds, axis=1), np.take(self.ints, worlds, axis=1),
+                          self.lanes[worlds])
 
     def copy(self) -> WorldState:
         return WorldState(self.frame, self.real.copy(), self.ints.copy(), self.lanes.copy())

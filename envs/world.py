@@ -4,8 +4,9 @@ One mechanism serves RL rollouts, planning and counterfactuals (DESIGN.md, "The 
 recording at a frame (every body RECORDED, following its log; bodies outside their recorded life ABSENT),
 ``clone`` it into a batch, intervene with ``do`` (from a frame on a body is CONTROLLED: simulated by the
 controller of spec §4 and the dynamics of §2–3 with the given action, per world if the action holds arrays), and
-``rollout``: every world and body advances at once (vectorised numpy, no loop over bodies or worlds), while the
-outcome metrics of spec §5.2 accumulate on the way.
+``rollout``: every world and body advances at once (vectorised numpy, and numba kernels where numpy's per-call
+overhead would dominate: ``kernels``; no Python loop over bodies or worlds), while the outcome metrics of spec §5.2
+accumulate on the way.
 
 One step from frame t to t + 1 (dt = 1/frame rate, 0.04 s):
 1. controlled bodies: controls T(t), δ(t) from the state at t and F_env(t) (``controller``), accelerations
@@ -32,9 +33,9 @@ import numpy as np
 
 from simcars.replay import ConfigError, Recording, SceneError
 
-from .contacts import CONTACT_MODELS, HEADWAY_CAP
-from .controller import MAX_STEER, MAX_TORQUE, motor_torque, steering_angle
-from .dynamics import accelerations, fwd_car_forces, integrate
+from . import kernels
+from .contacts import CONTACT_MODELS
+from .controller import MAX_STEER, MAX_TORQUE, SPEED_HORIZON_MIN, STEER_GAIN, STEER_HORIZON_MIN
 from .environment import BodyGeometry, entry_forces, entry_headways, environment
 from .lanes import LaneIndex
 from .recorded import RECORDED_FIELDS, RecordedStates, recorded_states
@@ -62,6 +63,8 @@ _FVG, _FLG = REAL["speed_goal_frame"], REAL["lane_goal_frame"]
 _MODE, _START, _LG = INT["mode"], INT["sim_start"], INT["lane_goal"]
 _OSTART, _CUMLT, _LASTLT, _PRESENT = (INT[k] for k in ("outcome_start", "lane_transitions", "last_transition",
                                                         "present"))
+#: BodyMode values as plain ints for array comparisons (comparing with the IntEnum member is several times slower).
+_CONTROLLED, _REMOVED = int(BodyMode.CONTROLLED), int(BodyMode.REMOVED)
 #: Blocks of consecutive state fields a recorded body takes from its log (kinematics, accelerations) or sets to NaN
 #: (controls), and the RecordedStates.values rows of the first two (a name missing from the log fails here).
 _KINEMATICS, _ACCELERATIONS, _CONTROLS = slice(_PX, _W + 1), slice(_AX, _AL + 1), slice(_TQ, _PHI + 1)
@@ -153,10 +156,6 @@ class World:
         self.config = config
         self.state = state
         self.geometry = BodyGeometry.of(params)
-        self._geometry_cache: tuple[bytes | None, BodyGeometry | None] = (None, None)
-        #: (6, N) mass, wheel radius, axle, cornering, max slip, inertia: the per-entry gather of ``_simulate``
-        self._dynamics_constants = np.stack([params.mass, params.wheel_radius, params.axle, params.cornering,
-                                             params.max_slip, params.inertia])
         self.trig = Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd")
         self.dt = 1.0 / recording.meta.frame_rate
         self.frame_ms = 1000.0 / recording.meta.frame_rate
@@ -391,10 +390,10 @@ class World:
         count = len(columns)
         if count == 0:
             return
-        if len(np.unique(columns)) != count:
+        if len(set(columns.tolist())) != count:
             raise ConfigError(f"body ids must be distinct, got {list(body_ids)}")
         speed = _per_world(action.speed, count, "speed goal", float)
-        if not np.all(np.isfinite(speed) & (speed >= 0)):
+        if not (np.isfinite(speed) & (speed >= 0)).all():
             k = int(np.argmin(np.isfinite(speed) & (speed >= 0)))
             raise ConfigError(f"speed goal of body {body_ids[k]} must be a finite speed >= 0 m/s, got {speed[k]}")
         speed_frame = _per_world(action.speed_frame, count, "speed goal frame", float)
@@ -413,7 +412,9 @@ class World:
                 k = int(np.argmin(lane_goal >= 0))
                 raise ConfigError(f"lane goal {lane_ids[k]} of body {body_ids[k]} is not a lane of the map; lanes "
                                   f"are {sorted(int(i) for i in self.lane_index.ids)}")
-        starts = np.broadcast_to(np.asarray(from_frames), (count,))
+        starts = np.asarray(from_frames)
+        if starts.shape != (count,):
+            starts = np.broadcast_to(starts, (count,))
         if starts.dtype.kind not in "iu":
             starts = np.array([_integer(f, "from_frame") for f in starts], dtype=np.int64)
         starts = starts.astype(np.int64)
@@ -423,10 +424,10 @@ class World:
             k = int(np.argmax(starts < self.frame))
             raise SceneError(f"cannot intervene on body {body_ids[k]} at frame {starts[k]}: the world is "
                              f"already at frame {self.frame}")
-        if np.any(mode == BodyMode.REMOVED):
-            k = int(np.nonzero((mode == BodyMode.REMOVED).any(axis=0))[0][0])
+        if (mode == _REMOVED).any():
+            k = int(np.nonzero((mode == _REMOVED).any(axis=0))[0][0])
             raise SceneError(f"body {body_ids[k]} was removed from the world; it cannot be controlled again")
-        running = (mode == BodyMode.CONTROLLED) & (it[_START][:, columns] < self.frame)        # (B, K)
+        running = (mode == _CONTROLLED) & (it[_START][:, columns] < self.frame)                # (B, K)
         late = running.any(axis=0) & (starts != self.frame)
         if late.any():
             k = int(np.nonzero(late)[0][0])
@@ -442,7 +443,7 @@ class World:
                                  f"starts where the recorded acceleration exists, frames {first[k] + 1}.."
                                  f"{last[k] - 1} of its life {first[k]}..{last[k]} (and within the world's data, to "
                                  f"frame {self.recorded.last_frame})")
-        it[_MODE][:, columns] = BodyMode.CONTROLLED
+        it[_MODE][:, columns] = _CONTROLLED
         it[_START][:, columns] = np.where(running, it[_START][:, columns], starts)
         r[_FVG][:, columns] = speed_frame
         it[_LG][:, columns] = lane_goal
@@ -539,7 +540,8 @@ class World:
             array.setflags(write=False)
         recorded = RecordedStates(rec.first_frame + start, values, *masks)
         s = self.state
-        state = WorldState(s.frame, s.real[:, :, columns], s.ints[:, :, columns], s.lanes[:, columns])
+        state = WorldState(s.frame, np.take(s.real, columns, axis=2), np.take(s.ints, columns, axis=2),
+                           s.lanes[:, columns])
         ids = self.body_ids[columns]
         ids.setflags(write=False)
         return World(self.recording, ids, params, recorded, self.lane_index, self.config, state)
@@ -608,8 +610,8 @@ class World:
         frame = s.frame
         following = frame + 1
         mode = it[_MODE]
-        simulated = (mode == BodyMode.CONTROLLED) & (it[_START] <= frame)
-        removed = mode == BodyMode.REMOVED
+        simulated = (mode == _CONTROLLED) & (it[_START] <= frame)
+        removed = mode == _REMOVED
         with np.errstate(all="ignore"):
             if simulated.any():
                 self._simulate(simulated, frame, torque, steer)
@@ -624,42 +626,33 @@ class World:
 
     def _simulate(self, simulated: np.ndarray, frame: int, torque_override=None, steer_override=None) -> None:
         """State at frame + 1 of the simulated bodies (the (world, body) entries where ``simulated``), evaluated on
-        those entries only (elementwise equations: the values do not depend on the others)."""
+        those entries only (elementwise equations, fused per entry in ``kernels``): the controls T, δ (controller),
+        optionally replaced by direct controls, then the dynamics and integration."""
         worlds, bodies = np.nonzero(simulated)
-        r, it = self.state.real[:, worlds, bodies], self.state.ints[:, worlds, bodies]             # (F, M)
-        mass, wheel_radius, axle, cornering, max_slip, inertia = self._dynamics_constants[:, bodies]
-        cos_h, sin_h = r[_COS], r[_SIN]
-        vx, vy, px, py = r[_VX], r[_VY], r[_PX], r[_PY]
-        u = vx * cos_h + vy * sin_h
-        torque = motor_torque(r[_VG], r[_FVG], frame, self.frame_ms, u, cos_h * r[_FX] + sin_h * r[_FY],
-                              mass, wheel_radius, r[_TMIN], self.config.max_torque)
-        lane_goal = it[_LG]
-        steer, phi = steering_angle(px, py, vx, vy, r[_FLG], frame, self.frame_ms,
-                                    lambda x, y: self.lane_index.map_point(x, y, lane_goal))
+        r, p = self.state.real, self.params
+        torque = kernels.motor_torques(worlds, bodies, r[_VX], r[_VY], r[_COS], r[_SIN], r[_FX], r[_FY], r[_VG],
+                                       r[_FVG], r[_TMIN], p.mass, p.wheel_radius, frame, self.frame_ms,
+                                       self.config.max_torque, SPEED_HORIZON_MIN)
+        point_x, point_y, reach_x, reach_y = kernels.look_ahead(worlds, bodies, r[_PX], r[_PY], r[_VX], r[_VY],
+                                                                r[_FLG], frame, self.frame_ms, STEER_HORIZON_MIN)
+        target_x, target_y = self.lane_index.map_point(point_x, point_y, self.state.ints[_LG][worlds, bodies])
+        steer, phi = kernels.steering(worlds, bodies, r[_PX], r[_PY], reach_x, reach_y, target_x, target_y,
+                                      STEER_GAIN, MAX_STEER)
         if torque_override is not None:
             direct = np.broadcast_to(np.asarray(torque_override, dtype=np.float64), simulated.shape)[worlds, bodies]
-            clamped = np.minimum(np.maximum(direct, r[_TMIN]), self.config.max_torque)
+            clamped = np.minimum(np.maximum(direct, r[_TMIN][worlds, bodies]), self.config.max_torque)
             torque = np.where(np.isfinite(direct), clamped, torque)
         if steer_override is not None:
             direct = np.broadcast_to(np.asarray(steer_override, dtype=np.float64), simulated.shape)[worlds, bodies]
             steer = np.where(np.isfinite(direct), np.clip(direct, -MAX_STEER, MAX_STEER), steer)
         cos_s, sin_s = self.trig.cos_sin(steer)
-        tyre_x, tyre_y, tyre_tau = fwd_car_forces(cos_h, sin_h, vx, vy, r[_W], torque, steer, cos_s, sin_s,
-                                                  axle, wheel_radius, cornering, max_slip)
-        ax, ay, alpha = accelerations(r[_FX], r[_FY], r[_TAU], tyre_x, tyre_y, tyre_tau, mass, inertia)
-        first = it[_START] == frame
-        if first.any():
-            values = self.recorded.values[:, self.recorded.row(frame), bodies]
-            ax = np.where(first, values[6], ax)
-            ay = np.where(first, values[7], ay)
-            alpha = np.where(first, values[8], alpha)
-            torque = np.where(first, np.nan, torque)
-            steer = np.where(first, np.nan, steer)
-        new = integrate(px, py, vx, vy, r[_TH], r[_W], ax, ay, alpha, self.dt)
-        for k, value in zip((_PX, _PY, _VX, _VY, _TH, _W, _AX, _AY, _AL, _TQ, _ST, _PHI),
-                            (*new, ax, ay, alpha, torque, steer, phi)):
-            r[k] = value
-        self.state.real[:, worlds, bodies] = r
+        row = self.recorded.row(frame)
+        recorded = self.recorded.values[_ACCELERATIONS_FROM_RECORD, row] if row is not None else \
+            np.zeros((len(_ACCELERATIONS_FROM_RECORD), self.num_bodies))
+        kernels.advance(worlds, bodies, r[_PX], r[_PY], r[_VX], r[_VY], r[_TH], r[_W], r[_COS], r[_SIN], r[_FX],
+                        r[_FY], r[_TAU], self.state.ints[_START], torque, steer, phi, cos_s, sin_s, p.axle,
+                        p.wheel_radius, p.cornering, p.max_slip, p.mass, p.inertia, recorded, frame, self.dt,
+                        r[_AX], r[_AY], r[_AL], r[_TQ], r[_ST], r[_PHI])
 
     def _load_recorded(self, following_log: np.ndarray, frame: int) -> None:
         """Bodies of ``following_log`` take their recorded state at ``frame`` (zeros and absent outside it)."""
@@ -689,10 +682,9 @@ class World:
         it[_PRESENT] |= simulated
         present = it[_PRESENT] == 1
         row = self.recorded.row(self.frame)
-        known = simulated | (self.recorded.velocity_valid[row] if row is not None else False)
-        known = np.broadcast_to(known, present.shape)
+        known = simulated | (self.recorded.velocity_valid[row] if row is not None else False)       # (B, N)
         if self.replayed is not None:
-            worlds, bodies = np.nonzero(present & (it[_MODE] == BodyMode.CONTROLLED))
+            worlds, bodies = np.nonzero(present & (it[_MODE] == _CONTROLLED))
             r[_FX], r[_FY], r[_TAU] = 0.0, 0.0, 0.0
             r[_DH] = np.nan
             if len(worlds):
@@ -702,28 +694,9 @@ class World:
                 for k, value in zip((_FX, _FY, _TAU), values):
                     r[k][worlds, bodies] = value
             return
-        columns = np.flatnonzero(present.any(axis=0))
-        if len(columns) == present.shape[1]:
-            fx, fy, tau, headway = environment(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known,
-                                               self.geometry, self.dt, self.config.exact_contact,
-                                               self.config.contact_model)
-            r[_FX], r[_FY], r[_TAU], r[_DH] = fx, fy, tau, headway
-            return
-        # Bodies absent from every world take no part: compute the pairs of the others only.
-        geometry = self._geometry_of(columns)
-        fx, fy, tau, headway = environment(*(a[:, columns] for a in (r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h,
-                                                                     present, known)),
-                                           geometry, self.dt, self.config.exact_contact, self.config.contact_model)
-        r[_FX], r[_FY], r[_TAU] = 0.0, 0.0, 0.0
-        r[_DH] = HEADWAY_CAP
-        r[_FX][:, columns], r[_FY][:, columns], r[_TAU][:, columns], r[_DH][:, columns] = fx, fy, tau, headway
-
-    def _geometry_of(self, columns: np.ndarray) -> BodyGeometry:
-        """BodyGeometry of a subset of the bodies, cached for the last subset asked for."""
-        key = columns.tobytes()
-        if self._geometry_cache[0] != key:
-            self._geometry_cache = (key, self.geometry.take(columns))
-        return self._geometry_cache[1]
+        fx, fy, tau, headway = environment(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known, self.geometry,
+                                           self.dt, self.config.exact_contact, self.config.contact_model)
+        r[_FX], r[_FY], r[_TAU], r[_DH] = fx, fy, tau, headway
 
     def _accumulate(self, frame: int) -> None:
         """Lane transitions and max |F_env| at ``frame`` (the new current frame)."""

@@ -72,8 +72,7 @@ def reference_units(action) -> tuple[float, float, int]:
 
 @pytest.fixture(scope="module")
 def faithful(recording):
-    return analyse_scene(recording, AGENTS, AnalysisConfig(twin="asymmetric", world=WorldConfig.reference()),
-                         meta=META)
+    return analyse_scene(recording, AGENTS, AnalysisConfig.reference(), meta=META)
 
 
 def test_the_same_pairs_are_tested(faithful, reference_log):
@@ -103,16 +102,19 @@ def test_well_conditioned_pairs_and_profiles_agree(faithful, reference_log):
 def test_links_against_the_published_outputs(recording, faithful):
     reference_0 = json.loads((REFERENCE / "cpp_outputs" / "output_lambda0.json").read_text())["causal_links"]
     assert faithful.links == {int(k): sorted(v) for k, v in reference_0.items()}
-    config = AnalysisConfig(threshold=0.5, twin="asymmetric", world=WorldConfig.reference())
+    config = AnalysisConfig.reference(threshold=0.5)
     half = analyse_scene(recording, AGENTS, config, meta=META)
     assert half.links == {}                                 # reference {2: [1]}: impact 0.520 there, 0.450 here
     assert [p.impact for p in half.pairs] == [p.impact for p in faithful.pairs]
     assert len(faithful.explanations) == len(faithful.graph) == 5
 
 
-def test_default_config(recording, reference_log):
+def test_the_world_fixes_alone_keep_the_reference_agreement(recording, reference_log):
+    """The World's fixes (−3260 N·m braking for the causing car, least-penetration contacts, exact trigonometry) with
+    the reference's pairs and metric: the well-conditioned pairs and profiles still agree with the reference."""
     pairs, best = reference_log
-    analysis = analyse_scene(recording, AGENTS, meta=META)
+    config = AnalysisConfig(first_action_causes=False, discard_crashed=False, signed_lane_change=True)
+    analysis = analyse_scene(recording, AGENTS, config, meta=META)
     assert analysis.links == {2: [1]}
     ours = {(p.cause_id, p.cause_index, p.effect_id, p.effect_index): p for p in analysis.pairs}
     for key in [(2, 1, 4, 2), (1, 2, 4, 2), (3, 2, 4, 2)]:
@@ -122,14 +124,23 @@ def test_default_config(recording, reference_log):
         assert reference_units(analysis.profiles[key].best_action) == best[key]
     assert analysis.explanations[0] == ("vehicle 2 braking at 5.2 s caused vehicle 1 to speed up to 26 m/s, as "
                                         "vehicle 1 prioritises safety")
+
+
+def test_default_config(recording):
+    analysis = analyse_scene(recording, AGENTS, meta=META)
+    assert analysis.links == {1: [2], 2: [1], 3: [1]}
+    first = [p for p in analysis.pairs if p.cause_index == 0]
+    assert first and {(p.cause_id, p.effect_id) for p in first if p.linked} == {(2, 1), (3, 1)}   # action 0 too
+    assert all(p.linked == (p.impact > 0 and not p.cause_crashed) for p in analysis.pairs)
     timing = analysis.timing
     assert set(timing) == {"extraction", "learning", "twin_worlds", "total"}
     assert timing["total"] >= timing["extraction"] + timing["learning"] + timing["twin_worlds"] - 1e-6
     data = json.loads(analysis.to_json())
     assert list(data)[:6] == ["scene_id", "convoy_head_id", "convoy_tail_id", "independent_ids", "causal_links",
                               "time_elapsed_in_microseconds"]
-    assert data["causal_links"] == {"2": [1]} and data["time_elapsed_in_microseconds"] > 0
-    assert data["twin"] == "symmetric" and data["threshold"] == 0.0 and len(data["profiles"]) == 10
+    assert data["causal_links"] == {"1": [2], "2": [1], "3": [1]} and data["time_elapsed_in_microseconds"] > 0
+    assert data["twin"] == "asymmetric" and data["threshold"] == 0.0 and len(data["profiles"]) == 10
+    assert {"first_action_causes", "discard_crashed", "signed_lane_change"} <= set(data["config"])
 
 
 def test_split_window_parts_test_exactly_the_window_pairs(recording):

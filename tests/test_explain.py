@@ -58,6 +58,13 @@ def test_lane_changes_and_kept_speed():
     assert combined == "vehicle 4 braking and changing lane right at 8.0 s caused vehicle 5 to change lane right"
 
 
+def test_a_first_action_is_named_by_its_goal():
+    """Action 0 has no previous action in the record to compare with (its counterfactual holds the recorded speed)."""
+    sentence = explain_link(4, acts((3, 25.0, 7), (200, 25.2, 6)), 0, 5, acts((3, 24.0, 6), (210, 20.1, 6)), 1,
+                            None, road_map=ROAD)
+    assert sentence == "vehicle 4 heading for 25 m/s at 0.1 s caused vehicle 5 to slow to 20.1 m/s"
+
+
 def test_explain_graph():
     actions = {1: acts((3, 30.0, 7), (95, 20.0, 7)), 2: acts((3, 30.0, 7), (131, 20.0, 7))}
     graph = CausalGraph(actions, [Link(1, 1, 2, 1), Link(2, None, 1, None)], first_frame=1)

@@ -11,9 +11,11 @@ from matplotlib.colors import to_rgba
 
 from simcars.analysis.cli import main
 from simcars.analysis.discovery import AnalysisConfig, analyse_scene
+from simcars.analysis.twins import held_action
 from simcars.analysis.figures import (AFFECTED_COLOUR, BACKGROUND_COLOUR, CAUSE_COLOUR, LINE_STYLES, profile_figure,
                                       save_figures, twin_paths, twin_world_figure)
 from simcars.analysis.graph import Link
+from simcars.envs import World
 from simcars.envs.planner import METRICS
 from simcars.replay import SceneError, read_highd
 from simcars.replay.builtin import builtin_scenes_dir
@@ -97,6 +99,26 @@ def test_planned_paths_start_at_the_record_and_reproduce_the_twin_test(recording
     end = paths.affected["factual"][-1, :2] - paths.affected["counterfactual"][-1, :2]
     assert np.hypot(*end) > 5.0                         # the best actions differ (17.5 vs 22.5 m/s goals)
     assert not np.allclose(paths.cause["factual"][1:, :2], paths.cause["observed"][1:, :2])  # symmetric: simulated
+
+
+def test_a_first_action_cause_is_re_simulated_with_its_held_action(recording, analysis):
+    """A link from a cause's action 0: its counterfactual holds the speed and lane the record starts with, as in the
+    twin test (the re-simulated final speeds equal the test's outcomes)."""
+    firsts = [p for p in analysis.pairs if p.linked and p.cause_index == 0]
+    assert firsts
+    for pair in firsts:
+        paths = twin_paths(recording, analysis, pair)
+        for world, outcome in (("factual", pair.factual_outcome), ("counterfactual", pair.counterfactual_outcome)):
+            line = paths.affected[world]
+            assert np.hypot(*(line[-1, :2] - line[-2, :2])) * RATE == pytest.approx(abs(outcome["final_speed"]),
+                                                                                    abs=0.05)
+        held = held_action(recording, pair.cause_id, analysis.graph.actions[pair.cause_id][0])
+        world = World.from_recording(recording, held.start_frame, last_frame=paths.start_frame)
+        world.do(pair.cause_id, held.action, held.start_frame, causing=True)
+        while world.frame < paths.start_frame:
+            world.step()
+        np.testing.assert_allclose(paths.cause["counterfactual"][0, :2],
+                                   world.positions[0, world.column(pair.cause_id)], atol=1e-6)
 
 
 def test_asymmetric_factual_world_replays_the_cause(recording):

@@ -20,7 +20,8 @@ SCENE = "scene-1-2_follows_1-2_independent"
 T0_FRAME, HORIZON = 12880 // 40 + 1, 3360 // 40
 #: The reference's learnt weights for that action (reward_learning_car1_action2_summary.txt).
 REFERENCE_PROFILE = RewardProfile([0.085369743759879921, 0.0014161421487689726, -0.26246312467636196,
-                                   -0.071630532411473047, 0.32912564792111754], 0.12972741723163231)
+                                   -0.071630532411473047, 0.32912564792111754], 0.12972741723163231,
+                              signed_lane_change=True)
 
 
 @pytest.fixture(scope="module")
@@ -66,13 +67,18 @@ def test_design_matrix_matches_the_reference_without_collisions(reference_plan, 
         np.testing.assert_allclose(np.asarray(ours[0], dtype=float)[calm], theirs[calm], rtol=1e-9, atol=1e-9,
                                    err_msg=column)
     metrics = np.array([[float(r[k]) for k in ("r_lt", "r_dh", "r_ms", "r_as", "r_ef")] for r in design])
-    np.testing.assert_allclose(reference_plan.features[0][calm], metrics[calm], rtol=1e-9, atol=1e-12)
+    reference_metrics = reward_features(reference_plan.outcome, REFERENCE_PROFILE)
+    np.testing.assert_allclose(reference_metrics[0][calm], metrics[calm], rtol=1e-9, atol=1e-12)
+    changes_lane = outcome.lane_transitions[0][calm] != 0
+    assert changes_lane.any()               # the reference's signed r0 differs from ours for these candidates
+    lane_changes = np.abs(outcome.lane_transitions[0][calm][changes_lane])
+    np.testing.assert_allclose(reference_plan.features[0][calm][changes_lane, 0], 1 / (1 + np.exp(lane_changes)))
     # Collisions are recognised as such (r4 = 0) wherever the reference saw one.
     assert np.all(reference_plan.features[0][~calm, 4] == 0.0)
 
 
 def test_the_reference_weights_choose_the_reference_action(reference_plan):
-    values = rewards(reference_plan.features[0], REFERENCE_PROFILE)
+    values = rewards(reward_features(reference_plan.outcome, REFERENCE_PROFILE)[0], REFERENCE_PROFILE)
     best = int(first_best(values))
     assert best == 186 and values[best] == pytest.approx(0.3456300852716061, abs=1e-12)
     action = reference_plan.candidates.action(best)
@@ -105,7 +111,10 @@ def test_reward_metrics_on_a_constructed_outcome():
                       action_done=np.ones(4, dtype=bool), present=np.ones(4, dtype=bool), body_ids=np.array([1]),
                       frame=0)
     r = reward_features(outcome)
-    np.testing.assert_allclose(r[:, 0], [0.5, 1 / (1 + np.e), 1 / (1 + np.exp(-1)), 0.5])
+    np.testing.assert_allclose(r[:, 0], [0.5, 1 / (1 + np.e), 1 / (1 + np.e), 0.5])       # any change costs
+    signed = reward_features(outcome, RewardProfile(signed_lane_change=True))
+    np.testing.assert_allclose(signed[:, 0], [0.5, 1 / (1 + np.e), 1 / (1 + np.exp(-1)), 0.5])   # right pays
+    np.testing.assert_array_equal(signed[:, 1:], r[:, 1:])
     np.testing.assert_allclose(r[:, 1], [1.0, 0.5, 1.0, 1.0])            # fs = 0 → +inf → capped at 1
     np.testing.assert_allclose(r[:, 2], np.exp(0.05 * (np.array([31.3, 20.0, 0.0, 10.0]) - 31.3)))
     np.testing.assert_allclose(r[:, 3], np.exp(-0.05 * np.array([31.3, 20.0, 0.0, 10.0])))

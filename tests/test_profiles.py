@@ -11,7 +11,7 @@ import pytest
 
 from simcars.envs import Action, World, WorldConfig
 from simcars.envs.extraction import extract_all
-from simcars.envs.planner import candidate_grid, first_best, lane_options, simulate_candidates
+from simcars.envs.planner import RewardProfile, candidate_grid, first_best, lane_options, simulate_candidates
 from simcars.analysis.profiles import (COLUMNS, ObservedOutcome, RecordedTimeline, action_distance, design_matrix,
                                        effective_action, fit_profile, learn_profile, outcome_distance, solve_profile)
 from simcars.replay import ConfigError, SceneError, read_highd
@@ -77,7 +77,8 @@ def test_simulated_design_matches_the_reference_without_collisions(recording):
     assert observed.max_env_force == pytest.approx(REFERENCE_OBSERVED.max_env_force, abs=1e-9)
     world = World.from_recording(recording, T0, config=WorldConfig.reference())
     grid = candidate_grid(T0, lane_options(recording.road_map, [7]), lane_times=True)
-    plan = simulate_candidates(world, 1, T0, H, grid)
+    metrics = RewardProfile(signed_lane_change=True)                         # the reference's lane-change metric
+    plan = simulate_candidates(world, 1, T0, H, grid, profile=metrics)
     outcome = SimpleNamespace(**{k: getattr(plan.outcome, k)[0] for k in ("lane_transitions", "final_speed",
                                                                            "dist_headway", "max_env_force",
                                                                            "action_done")})
@@ -86,7 +87,8 @@ def test_simulated_design_matches_the_reference_without_collisions(recording):
     np.testing.assert_allclose(y[calm], design["target"][calm], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(X[calm, :5], np.column_stack([design[k] for k in FEATURES])[calm], atol=1e-9)
     actions = extract_all(recording)[1]
-    learnt = fit_profile(plan, observed, actions[2], body_id=1, action_index=2, horizon=H)
+    learnt = fit_profile(plan, observed, actions[2], body_id=1, action_index=2, horizon=H, metrics=metrics)
+    assert learnt.profile.signed_lane_change
     assert np.max(np.abs(np.r_[learnt.profile.weights, learnt.profile.bias] - REFERENCE_WEIGHTS)) < 0.05
     best = learnt.best_action
     assert (best.speed, best.speed_frame, best.lane) == (15.0, T0 + 125, 6)   # 15 m/s @ 17880 ms, reference lane 5

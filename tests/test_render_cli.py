@@ -54,7 +54,7 @@ def test_the_counterfactual_box_is_blended_over_the_replay():
 
 @pytest.mark.parametrize("arguments, message", [
     (["--scene", str(SCENE), *WINDOW, "--counterfactual", "99999:1"], "has no track 99999"),
-    (["--scene", str(SCENE), *WINDOW, "--counterfactual", "195:9"], "the counterfactual needs an action index"),
+    (["--scene", str(SCENE), *WINDOW, "--counterfactual", "195:9"], "got action 9"),
     (["--scene", str(SCENE), *WINDOW, "--counterfactual", "195"], "--counterfactual must be CAUSE_ID:ACTION_INDEX"),
     (["--scene", str(SCENE), "--start", "1", "--end", "50"], "frames 1..50 are not a window of recording 1"),
     (["--recording", f"{builtin_dir('highd')}:1", "--start", "5000", "--end", "5050"], "no track in frames 5000..5050"),

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from simcars.envs import World, WorldConfig
+from simcars.envs.contacts import boxes_overlap
 from simcars.envs.extraction import TimedAction, extract_all
-from simcars.envs.planner import first_best, rewards, simulate_candidates
+from simcars.envs.planner import RewardProfile, first_best, rewards, simulate_candidates
 from simcars.analysis.profiles import RecordedTimeline, action_horizon, fit_profile, learn_profile, outcome_row
 from simcars.analysis.twins import (CausingAction, action_in_force, affected_action, causing_action,
                                    run_twin_tests, twin_tests)
@@ -33,18 +35,34 @@ def actions(recording):
 
 def test_action_in_force():
     acts = [TimedAction(3, 30.0, 95, 7, 3), TimedAction(95, 20.0, 203, 7, 3), TimedAction(323, 26.0, 407, 7, 3)]
-    assert action_in_force(acts, 3) is None and action_in_force(acts, 95) is None     # action 0 never causes
+    assert action_in_force(acts, 3) is None and action_in_force(acts, 4) == 0          # start_k < t_a
+    assert action_in_force(acts, 95) == 0 and action_in_force(acts, 95, first_action=False) is None
     assert action_in_force(acts, 96) == 1 and action_in_force(acts, 323) == 1          # start_{k+1} ≥ t_a
     assert action_in_force(acts, 324) == 2 and action_in_force(acts, 10_000) == 2      # the last one stays
-    assert action_in_force(acts[:1], 500) is None
+    assert action_in_force(acts[:1], 500) == 0 and action_in_force(acts[:1], 500, first_action=False) is None
 
 
 def test_causing_action_needs_the_cause_to_exist(recording, actions):
     cause = causing_action(recording, 2, actions[2], 323)
     assert (cause.agent_id, cause.index, cause.start_frame) == (2, 1, 131)
     assert cause.previous == actions[2][0]
-    assert causing_action(recording, 2, actions[2], 100) is None
     assert causing_action(recording, 2, actions[2], 600) is None                        # its record has ended
+    assert causing_action(recording, 2, actions[2], 100, first_action=False) is None
+
+
+def test_a_first_action_causes_by_holding_what_the_record_starts_with(recording, actions):
+    """Action 0 has no previous action: its counterfactual keeps the recorded speed and lane of its start."""
+    first = actions[2][0]
+    cause = causing_action(recording, 2, actions[2], 100)
+    assert (cause.index, cause.action, cause.start_frame) == (0, first, first.start_frame)
+    held = cause.previous
+    track = recording.track(2)
+    step = track.position[first.start_frame - track.first_frame] - track.position[first.start_frame - track.first_frame - 1]
+    heading = track.heading[first.start_frame - track.first_frame]
+    speed = step @ [np.cos(heading), np.sin(heading)] * recording.meta.frame_rate
+    assert held.speed == pytest.approx(speed, abs=1e-9) and held.speed != first.speed
+    assert (held.start_frame, held.speed_frame, held.lane, held.lane_frame) == (
+        first.start_frame, first.start_frame, first.lane, first.start_frame)
 
 
 def test_reference_pairs_of_car_1_action_2(recording, actions):
@@ -54,7 +72,8 @@ def test_reference_pairs_of_car_1_action_2(recording, actions):
     impact 0.520 with a counterfactual best 2.5 m/s @ 12880 ms; ours 0.45 with 0 m/s @ 15380 ms: that
     counterfactual is a crash of car 2 into car 1, whose outcome depends on the contact defects of spec §12.4)."""
     causes = [causing_action(recording, c, actions[c], 323) for c in (2, 4, 3)]
-    result = twin_tests(recording, 1, actions[1], 2, causes, config=WorldConfig.reference(), twin="asymmetric")
+    result = twin_tests(recording, 1, actions[1], 2, causes, config=WorldConfig.reference(), twin="asymmetric",
+                        discard_crashed=False, metrics=RewardProfile(signed_lane_change=True))
     assert result.worlds == 4 and result.candidates == 171
     factual = result.profile.best_action
     assert (factual.speed, factual.speed_frame, factual.lane) == (15.0, 448.0, 6)
@@ -76,6 +95,35 @@ def test_the_batched_world_0_is_the_recorded_world(recording, actions):
     alone = learn_profile(recording, 1, actions[1], 2)
     assert batched.profile.weights.tolist() == alone.profile.weights.tolist()
     assert batched.profile.bias == alone.profile.bias and batched.best_index == alone.best_index
+
+
+def test_a_cause_that_crashes_into_someone_else_in_its_counterfactual_never_links():
+    """Built-in scene 244: car 242 keeping its action 0 instead of action 1 crashes into a third car before car
+    244's action 2 ends; the pair is tested (impact > 0) but does not link unless crashed counterfactuals are kept.
+    The crash is checked on a plain World holding every body: C's first collision (|F_env| > 1000 N) is not with A."""
+    meta, rec = load_scene(sorted(builtin_scenes_dir().glob("scene-1-244_*.json"))[0])
+    acts = {i: extract_all(rec, [i])[i] for i in meta.agent_ids}
+    t_a = acts[244][2].start_frame
+    cause = causing_action(rec, 242, acts[242], t_a)
+    kept, dropped = (twin_tests(rec, 244, acts[244], 2, [cause], discard_crashed=keep is None).pairs[0]
+                     for keep in (None, False))
+    assert kept.cause_crashed and kept.impact > 0 and not kept.linked
+    assert dropped.cause_crashed and dropped.linked and dropped.impact == kept.impact
+    end = t_a + action_horizon(rec, 244, acts[244], 2)
+    world = World.from_recording(rec, cause.start_frame, last_frame=end)
+    world.do(242, cause.previous.action, cause.start_frame, causing=True)
+    c = world.column(242)
+    while world.frame < end and np.hypot(world.state.env_fx[0, c], world.state.env_fy[0, c]) <= 1000.0:
+        world.step()
+    assert world.frame < end
+    s, g = world.state, world.geometry
+    others = np.flatnonzero((s.present[0] == 1) & (np.arange(world.num_bodies) != c))
+    touching = boxes_overlap(*(np.full(len(others), v[c]) for v in (s.px[0], s.py[0], s.cos_h[0], s.sin_h[0],
+                                                                      g.half_length, g.half_width)),
+                             s.px[0, others], s.py[0, others], s.cos_h[0, others], s.sin_h[0, others],
+                             g.half_length[others], g.half_width[others])
+    partners = set(world.body_ids[others[touching]].tolist())
+    assert partners and 244 not in partners
 
 
 def test_symmetric_twins_differ_only_by_the_intervention(recording, actions):
