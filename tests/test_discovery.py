@@ -2,7 +2,8 @@
 windows of a recording, and bad inputs.
 
 The reference (λ_a = 0) tests 24 action pairs and links {2→3, 2→1, 1→2}; at λ_a = 0.5 only {2→1}. We run the same
-loop and test the same 24 pairs. With ``WorldConfig.reference()`` (the reference's defects where reproducible):
+loop and test the same 24 pairs. With ``AnalysisConfig.reference()`` (the reference's pairs, metric and World
+defects where reproducible):
 
 - agreeing exactly (both best actions, impact 0): 4.2→2.2, 3.2→2.2, 4.1→1.2, 3.2→1.2, 2.1→4.2, 1.2→4.2, 3.2→4.2
   (7 pairs), and the factual best of 4 of the 10 affected actions: (1,1), (1,2), (2,2), (4,2) — the affected
@@ -21,9 +22,10 @@ loop and test the same 24 pairs. With ``WorldConfig.reference()`` (the reference
 
 Agent level: at λ_a = 0 our links are the reference's {1: [2], 2: [1, 3]} (2→3 via 2.1→3.2 here, via 2.1→3.1 in the
 reference); at λ_a = 0.5 we find none (the reference's 2→1 at 0.520 is 0.450 here, see above).
-With the default config (defects fixed: −3260 N·m braking for the causing car, least-penetration contacts, exact
-trigonometry) the links are {2: [1]}; the pairs 2.1→4.2, 1.2→4.2, 3.2→4.2 and the profile of (1,1), (4,2) still
-agree with the reference.
+With the World's defects fixed (−3260 N·m braking for the causing car, least-penetration contacts, exact
+trigonometry) but the reference's pairs and metric, the links are {2: [1]}; the pairs 2.1→4.2, 1.2→4.2, 3.2→4.2
+and the profile of (1,1), (4,2) still agree with the reference. The default config (also action-0 causes, no link
+from a crashed counterfactual, the lane-keeping metric, asymmetric twins) links {1: [2], 2: [1], 3: [1]}.
 """
 
 from __future__ import annotations
