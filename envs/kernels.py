@@ -10,7 +10,7 @@ multiply-add or reassociation), IEEE division (``error_model="numpy"``: x/0 = ±
 ``_maximum`` / ``_minimum`` with numpy's NaN propagation and tie rule. Trigonometry and the lane map stay in numpy
 between the kernels (numpy's sin/cos need not round like libm's).
 
-The kernels are compiled on first use and cached beside this file (``cache=True``; a cold cache costs ~2 s once, a
+The kernels are compiled on first use and cached beside this file (``cache=True``; a cold cache costs ~5 s once, a
 warm one ~0.4 s per process). Numba checks only this file for changes, so the kernels take every constant as an
 argument and call only functions defined here — with scalar arguments (an array argument costs reference counting
 on every call, ~50 ns).
