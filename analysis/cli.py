@@ -394,8 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
         "benchmark", help="SimCARS against causal-discovery baselines on the same synthetic convoy scenes",
         description="convoy: generate 10-minute highD recordings until the published convoy extraction yields "
                     "--scenes scenes, analyse them with SimCARS (both twin forms, λ_a 0..1 in steps of 0.1) and "
-                    "SimCARS v1 (reward, agency, hybrid; λ 0, 0.01, 0.05, 0.1..1) and run the baselines (multivariate Granger, PCMCI, DYNOTEARS, random; max lag 25 frames) on "
-                    "the same scenes; writes OUT/report.md (best setting per method under the pooled and the "
+                    "SimCARS v1 (reward, agency, hybrid; λ 0, 0.01, 0.05, 0.1..1) and run the baselines "
+                    "(multivariate Granger, PCMCI, DYNOTEARS, TiMINo, random; max lag 25 frames) on the same scenes; writes OUT/report.md (best setting per method under the pooled and the "
                     "per-scene adjacent evaluators, seconds per scene), report.json, f1.png, roc.png and every "
                     "per-scene output. Reruns reuse what exists.")
     benchmark.add_argument("suite", choices=["convoy"], help="what to benchmark")
@@ -494,8 +494,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Draw the replay of a convoy scene or of a window of a recording from above (lanes, vehicle "
                     "boxes and ids; the scene's agents blue, the others grey), in real time, as an MP4 "
                     "(imageio-ffmpeg) or a GIF. --counterfactual C:k overlays, semi-transparent green, where "
-                    "vehicle C would have driven had it kept its action k-1 instead of taking action k (the "
-                    "counterfactual world of the twin-world test; every other vehicle replays the recording).")
+                    "vehicle C would have driven had it kept its action k-1 instead of taking action k (for k = 0: "
+                    "the speed and lane its record starts with; the counterfactual world of the twin-world test; "
+                    "every other vehicle replays the recording).")
     render.add_argument("--scene", metavar="META_JSON",
                         help="a scene meta JSON with its trimmed recording <stem>-{recordingMeta,tracksMeta,"
                              "tracks}.csv[.gz] beside it")

@@ -154,8 +154,8 @@ def analyse_with_core(request: AnalysisRequest, figures: bool = False) -> list[T
 def analysis_at_threshold(analysis, threshold: float, road_map=None):
     """A ``discovery.SceneAnalysis`` as if run at λ_a = ``threshold``: the same twin-world tests (their best
     actions, and so impacts, do not depend on λ_a), linked by ``twins.PairResult.links_at``, with the graph,
-    explanations, config and link count to match. Uses the core's own ``at_threshold`` when it has one. ``tests/test_analyse_cli.py`` checks the result is byte-identical to a run
-    at that threshold."""
+    explanations, config and link count to match. Uses the core's own ``at_threshold`` when it has one.
+    ``tests/test_analyse_cli.py`` checks the result is byte-identical to a run at that threshold."""
     from dataclasses import replace
 
     from simcars.analysis.explain import explain_graph
@@ -165,7 +165,9 @@ def analysis_at_threshold(analysis, threshold: float, road_map=None):
         return analysis
     if callable(getattr(analysis, "at_threshold", None)):
         return analysis.at_threshold(threshold)
-    pairs = tuple(replace(p, threshold=float(threshold), linked=p.links_at(threshold)) for p in analysis.pairs)
+    discard = analysis.config.discard_crashed
+    pairs = tuple(replace(p, threshold=float(threshold), linked=p.links_at(threshold, discard))
+                  for p in analysis.pairs)
     graph = CausalGraph(analysis.graph.actions, frame_rate=analysis.graph.frame_rate,
                         first_frame=analysis.graph.first_frame)
     for p in pairs:

@@ -35,11 +35,11 @@ Two twin forms (DESIGN.md "Fidelity"):
 Batching (``TwinSweep``): all affected actions of a scene share ONE World, stepped once per frame from the earliest
 t_c: world 0 the recorded world (learning, and the asymmetric factual world), one world per distinct intervention
 (counterfactual, and for the symmetric form factual) from its t_c to the last t_a that needs it (a counterfactual
-one to the last t_a + H, for its crashes) — an intervention's world does not depend on the affected action — and, from each affected action's t_a to t_a + H, its candidates:
-world 0 cloned per candidate, with the twin worlds' candidates *forked* from them only when A comes within contact
-reach of the cause (until then they are the same simulation; ``TwinSweep``). The profile W is learnt from world
-0's candidates (``profiles``) and scores every world. (In world 0 nothing is intervened, so its state at t_a
-equals a World built at t_a.)
+one to the last t_a + H, for its crashes) — an intervention's world does not depend on the affected action — and,
+from each affected action's t_a to t_a + H, its candidates: world 0 cloned per candidate, with the twin worlds'
+candidates *forked* from them only when A comes within contact reach of the cause (until then they are the same
+simulation; ``TwinSweep``). The profile W is learnt from world 0's candidates (``profiles``) and scores every world.
+(In world 0 nothing is intervened, so its state at t_a equals a World built at t_a.)
 
 Bodies: the World's state holds only the affected and the causing agents; every other track alive in the window
 is a *replayed* body (``simcars.envs.replayed``): kept once for all worlds, it replays its log, pushes the
@@ -137,7 +137,7 @@ class PairResult:
         cause_crashed: C's first collision (|F_env| > F_lim) in its counterfactual world, where A follows its
             record, came by A's t_a + H and was with someone other than A (module docstring, "Crashed
             counterfactuals").
-        linked: ``links_at(threshold)``.
+        linked: ``links_at(threshold, discard_crashed)`` with the analysis's choice of ``discard_crashed``.
         factual_best, counterfactual_best: A's best candidate (Action) in each world; *_index: their indices.
         factual_outcome, counterfactual_outcome: their simulated outcomes (plain dicts).
     """
@@ -157,11 +157,10 @@ class PairResult:
     factual_outcome: dict
     counterfactual_outcome: dict
     cause_crashed: bool = False
-    discard_crashed: bool = True
 
-    def links_at(self, threshold: float) -> bool:
+    def links_at(self, threshold: float, discard_crashed: bool = True) -> bool:
         """Whether the pair links at λ_a = ``threshold`` (``decide``)."""
-        return self.decide(self.impact, self.cause_crashed, threshold, self.discard_crashed)
+        return self.decide(self.impact, self.cause_crashed, threshold, discard_crashed)
 
     @staticmethod
     def decide(impact: float, cause_crashed: bool, threshold: float, discard_crashed: bool) -> bool:
@@ -246,17 +245,17 @@ class TwinSweep:
     """Every candidate of several affected actions in all their twin worlds, in ONE World stepped once per frame
     (module docstring, "Batching").
 
-    The World starts at the earliest t_c (or t_a) with world 0 the recorded world; each distinct intervention of
-    the causes gets its world at its t_c — world 0 cloned, since until t_c nothing differs — and keeps it until
-    the last affected action that needs it has started (an intervention's world does not depend on the affected
-    action: everyone else replays the log), a counterfactual one until that action has ended: C's first crash
-    there (``_record_crashes``) decides ``PairResult.cause_crashed``. At an affected action's t_a its worlds join: world 0 cloned per
-    candidate, and per cause a *carrier* — the intervention's world with A removed. Candidate k of a twin world w
-    follows candidate k of world 0 exactly as long as A stays out of contact reach (sum of the half diagonals) of
-    C — C's simulated box in the carrier and C's recorded box in world 0 — since only contacts couple A to C before
-    the outcome is read; a pair (w, k) whose A comes within reach of either at frame f + 1 *forks*: it is rebuilt
-    from frame f (world 0's candidate k with C's state from the carrier) and simulated on its own. At t_a + H the
-    outcomes are read (a pair that never forked takes world 0's candidate k with C from the carrier, for A's
+    The World starts at the earliest t_c (or t_a) with world 0 the recorded world; each distinct intervention of the
+    causes gets its world at its t_c — world 0 cloned, since until t_c nothing differs — and keeps it until the last
+    affected action that needs it has started (an intervention's world does not depend on the affected action:
+    everyone else replays the log), a counterfactual one until that action has ended: C's first crash there
+    (``_record_crashes``) decides ``PairResult.cause_crashed``. At an affected action's t_a its worlds join: world 0
+    cloned per candidate, and per cause a *carrier* — the intervention's world with A removed. Candidate k of a twin
+    world w follows candidate k of world 0 exactly as long as A stays out of contact reach (sum of the half
+    diagonals) of C — C's simulated box in the carrier and C's recorded box in world 0 — since only contacts couple
+    A to C before the outcome is read; a pair (w, k) whose A comes within reach of either at frame f + 1 *forks*: it
+    is rebuilt from frame f (world 0's candidate k with C's state from the carrier) and simulated on its own.
+    At t_a + H the outcomes are read (a pair that never forked takes world 0's candidate k with C from the carrier, for A's
     headway to C) and the action's worlds leave. The outcomes equal those of ``simulate_candidates`` on the twin
     worlds (``tests/test_twins.py``); a cause that never comes near A's candidates costs one world instead of K.
     """
@@ -551,7 +550,7 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
                 factual_best=factual, counterfactual_best=counter, factual_index=f, counterfactual_index=c,
                 factual_outcome=outcome_row(plan.outcome, factual_world, f),
                 counterfactual_outcome=outcome_row(plan.outcome, counter_world, c),
-                cause_crashed=bool(crashed[n]), discard_crashed=discard_crashed))
+                cause_crashed=bool(crashed[n])))
         timing["learning"] += fitted - tic
         timing["twin_worlds"] += time.perf_counter() - fitted
         results[a.key] = AffectedResult(learnt, tuple(pairs), sweep.bodies, plan.features.shape[0],

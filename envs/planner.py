@@ -23,8 +23,8 @@ r0 of the reference (spec §5.3) uses the *signed* lt: a right change raises it 
 (0.27), no change is 0.5, so no weight can make keeping the lane the best choice — a positive weight rewards
 moving right, a negative one moving left, and a driver who kept its lane gets a profile that changes lanes
 whenever the other metrics nearly tie (42 % of the learnt profiles on the synthetic convoy benchmark picked
-another lane than the driver's; 28 % with the fix). We count lane changes in either direction (``RewardProfile.signed_lane_change``
-False); True restores the reference's metric.
+another lane than the driver's; 28 % with the fix). We count lane changes in either direction
+(``RewardProfile.signed_lane_change`` False); True restores the reference's metric.
 """
 
 from __future__ import annotations

@@ -57,8 +57,9 @@ def test_a_first_action_causes_by_holding_what_the_record_starts_with(recording,
     assert (cause.index, cause.action, cause.start_frame) == (0, first, first.start_frame)
     held = cause.previous
     track = recording.track(2)
-    step = track.position[first.start_frame - track.first_frame] - track.position[first.start_frame - track.first_frame - 1]
-    heading = track.heading[first.start_frame - track.first_frame]
+    row = first.start_frame - track.first_frame
+    step = track.position[row] - track.position[row - 1]
+    heading = track.heading[row]
     speed = step @ [np.cos(heading), np.sin(heading)] * recording.meta.frame_rate
     assert held.speed == pytest.approx(speed, abs=1e-9) and held.speed != first.speed
     assert (held.start_frame, held.speed_frame, held.lane, held.lane_frame) == (
@@ -105,10 +106,10 @@ def test_a_cause_that_crashes_into_someone_else_in_its_counterfactual_never_link
     acts = {i: extract_all(rec, [i])[i] for i in meta.agent_ids}
     t_a = acts[244][2].start_frame
     cause = causing_action(rec, 242, acts[242], t_a)
-    kept, dropped = (twin_tests(rec, 244, acts[244], 2, [cause], discard_crashed=keep is None).pairs[0]
-                     for keep in (None, False))
-    assert kept.cause_crashed and kept.impact > 0 and not kept.linked
-    assert dropped.cause_crashed and dropped.linked and dropped.impact == kept.impact
+    discarded, kept = (twin_tests(rec, 244, acts[244], 2, [cause], discard_crashed=discard).pairs[0]
+                       for discard in (True, False))
+    assert discarded.cause_crashed and discarded.impact > 0 and not discarded.linked
+    assert kept.cause_crashed and kept.linked and kept.impact == discarded.impact
     end = t_a + action_horizon(rec, 244, acts[244], 2)
     world = World.from_recording(rec, cause.start_frame, last_frame=end)
     world.do(242, cause.previous.action, cause.start_frame, causing=True)
