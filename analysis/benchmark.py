@@ -14,7 +14,8 @@
    the best threshold of each method by pooled F1.
 5. Report in ``OUT``: ``report.md`` (table: method, best threshold, precision, recall, fallout, F1, seconds per
    scene, under both evaluators), ``report.json``, ``f1.png`` (the bar chart of the paper's Fig. 5), ``roc.png``
-   (fallout vs recall over the thresholds), and the raw per-scene outputs in ``simcars/`` and ``baselines/``.
+   (fallout vs recall over the thresholds), and the raw per-scene outputs in ``simcars/`` and ``baselines/``. Every
+   row also has the directed counts (head → tail only) and the scenes found only reversed.
 
 Files already present are reused (the run resumes), as everywhere in SimCARS.
 """
@@ -169,12 +170,16 @@ def _score_folder(files: Sequence[Path], method: str, setting: str, threshold: f
     from simcars.analysis.evaluation import evaluate, read_scene_links
 
     scenes = [read_scene_links(path, field) for path in files]
-    pooled = evaluate(scenes).counts
+    evaluation = evaluate(scenes)
+    pooled, directed = evaluation.counts, evaluation.directed
     adjacent = aggregate([score_scene(*_agent_edges(scene)) for scene in scenes])["adjacent"]
     return {"method": method, "setting": setting, "threshold": threshold, "scenes": len(scenes),
             "pooled": {"tp": pooled.tp, "fp": pooled.fp, "fn": pooled.fn, "tn": pooled.tn,
                        "precision": pooled.precision, "recall": pooled.recall, "fallout": pooled.fallout,
                        "f1": pooled.f1},
+            "directed": {"tp": directed.tp, "fp": directed.fp, "fn": directed.fn, "tn": directed.tn,
+                         "precision": directed.precision, "recall": directed.recall, "fallout": directed.fallout,
+                         "f1": directed.f1, "reversed_only": evaluation.reversed_only},
             "adjacent": {metric: value["mean"] for metric, value in adjacent.items()},
             "seconds_per_scene": sum(s.seconds for s in scenes) / len(scenes)}
 
@@ -256,20 +261,26 @@ def format_report(report: dict) -> str:
     """The markdown report: the best setting of every method under both evaluators, then every row."""
     lines = [f"# Convoy benchmark: {report['scenes']} synthetic highD scenes (seed {report['seed']})", "",
              "Best setting per method by pooled F1. Pooled: the SimCARS paper's evaluator (clean counting over "
-             "all scenes); adjacent: the baselines' per-scene protocol (macro means), spec/datasets.md §6.", "",
-             "| method | best setting | precision | recall | fallout | F1 | adjacent P | adjacent R | adjacent F1 "
-             "| s per scene |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "all scenes, a link counts in either direction); directed: only head → tail is true, and 'rev. only' "
+             "counts the scenes whose truth link was found only reversed (tail → head); adjacent: the baselines' "
+             "per-scene protocol (macro means).", "",
+             "| method | best setting | precision | recall | fallout | F1 | dir. P | dir. R | dir. F1 | rev. only "
+             "| adjacent P | adjacent R | adjacent F1 | s per scene |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for row in sorted(report["best"], key=lambda r: -r["pooled"]["f1"]):
-        p, a = row["pooled"], row["adjacent"]
+        p, d, a = row["pooled"], row["directed"], row["adjacent"]
         lines.append(f"| {row['method']} | {row['setting']} | {p['precision']:.3f} | {p['recall']:.3f} | "
-                     f"{p['fallout']:.4f} | {p['f1']:.3f} | {a['precision']:.3f} | {a['recall']:.3f} | "
+                     f"{p['fallout']:.4f} | {p['f1']:.3f} | {d['precision']:.3f} | {d['recall']:.3f} | "
+                     f"{d['f1']:.3f} | {d['reversed_only']} | {a['precision']:.3f} | {a['recall']:.3f} | "
                      f"{a['f1']:.3f} | {row['seconds_per_scene']:.2f} |")
-    lines += ["", "## Every setting", "", "| method | setting | TP | FP | FN | TN | precision | recall | fallout | F1 |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += ["", "## Every setting", "",
+              "| method | setting | TP | FP | FN | TN | precision | recall | fallout | F1 | dir. F1 | rev. only |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for row in report["rows"]:
-        p = row["pooled"]
+        p, d = row["pooled"], row["directed"]
         lines.append(f"| {row['method']} | {row['setting']} | {p['tp']} | {p['fp']} | {p['fn']} | {p['tn']} | "
-                     f"{p['precision']:.3f} | {p['recall']:.3f} | {p['fallout']:.4f} | {p['f1']:.3f} |")
+                     f"{p['precision']:.3f} | {p['recall']:.3f} | {p['fallout']:.4f} | {p['f1']:.3f} | "
+                     f"{d['f1']:.3f} | {d['reversed_only']} |")
     wall = report["wall_seconds"]
     lines += ["", f"Wall time: data {wall['data']:.0f} s, SimCARS {wall['simcars']:.0f} s, SimCARS v1 "
                   f"{wall['simcars_v1']:.0f} s, baselines {wall['baselines']:.0f} s, total {wall['total']:.0f} s."]
@@ -280,15 +291,20 @@ def _figures(report: dict, out: Path) -> None:
     """``f1.png``: pooled F1 of every method's best setting (the paper's Fig. 5 bars); ``roc.png``: fallout vs
     recall of every setting, one line per method."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     best = sorted(report["best"], key=lambda r: -r["pooled"]["f1"])
     figure, axes = plt.subplots(figsize=(7, 3.5))
-    axes.bar([r["method"] for r in best], [r["pooled"]["f1"] for r in best], color="tab:blue")
+    place = np.arange(len(best))
+    axes.bar(place - 0.2, [r["pooled"]["f1"] for r in best], 0.4, color="tab:blue", label="either direction")
+    axes.bar(place + 0.2, [r["directed"]["f1"] for r in best], 0.4, color="tab:orange", label="directed")
+    axes.set_xticks(place, [r["method"] for r in best])
     axes.set_ylabel("F1 (pooled, best setting)")
     axes.set_ylim(0, 1)
+    axes.legend(fontsize="small")
     plt.setp(axes.get_xticklabels(), rotation=20, ha="right")
     figure.tight_layout()
     figure.savefig(out / "f1.png", dpi=120)

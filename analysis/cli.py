@@ -450,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "reward-contrast threshold λ (links where I >= λ; default 0.5)")
     method.add_argument("--twin", choices=["asymmetric", "symmetric", "both"], default=None,
                         help="twin-world form (both: one output folder per form; default: AnalysisConfig's, "
-                             "asymmetric)")
+                             "symmetric)")
     running = analyse.add_argument_group("running")
     running.add_argument("--out", metavar="DIR", help="output folder (required, except with --demo: temporary)")
     running.add_argument("--jobs", type=int, default=None, metavar="N",

@@ -20,20 +20,18 @@ time from just before extraction to the end of discovery, file loading excluded 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 
-from simcars.envs import WorldConfig
-from simcars.envs.extraction import ExtractionParams, TimedAction, extract_actions
-from simcars.envs.planner import RewardProfile
+from simcars.envs.extraction import TimedAction, extract_actions
 from simcars.replay import ConfigError, Recording, SceneError
 
+from .config import AnalysisConfig
 from .explain import explain_graph
 from .graph import CausalGraph, Link
 from .profiles import LearntProfile, action_horizon
-from .twins import TWIN_FORMS, AffectedAction, PairResult, affected_action, causing_action, run_twin_tests
+from .twins import AffectedAction, PairResult, affected_action, causing_action, run_twin_tests
 
 __all__ = ["AnalysisConfig", "SceneAnalysis", "analyse_scene", "analyse_window"]
 
@@ -46,80 +44,6 @@ def _version() -> str:
         return version("simcars")
     except Exception:  # noqa: BLE001 - not installed as a distribution
         return "unknown"
-
-
-@dataclass(frozen=True)
-class AnalysisConfig:
-    """Every option of a causal analysis.
-
-    Attributes:
-        threshold: λ_a ≥ 0, the link threshold on the action distance (strict >; the paper's best F1 is at 0).
-        twin: ``asymmetric`` (the reference's form, and the default: it scores better on the synthetic convoy
-            benchmark, F1 0.869 against 0.854 on its 100 scenes and 0.880 against 0.841 on 141 other ones, README
-            "Performance") or ``symmetric`` (``twins``).
-        extraction: ExtractionParams of the action extraction (the paper's 0.48/2.48/0.1/1.0/0.48).
-        world: WorldConfig of every World (defaults fix the reference's defects; ``WorldConfig.reference()``).
-        restrict_to_scene_agents: only the scene's agents are affected / causing agents (the paper's runs); else
-            every vehicle of the recording.
-        first_action_causes: an agent's action 0 can be a cause, its counterfactual keeping the speed and lane it
-            had when the action started (``twins.held_action``); the reference never tests action 0 (§12.11).
-        discard_crashed: a pair whose causing agent crashes in its counterfactual world never links (the
-            reference links it; ``twins`` module docstring, "Crashed counterfactuals").
-        signed_lane_change: the reference's lane-change metric (``envs.planner`` module docstring).
-    """
-
-    threshold: float = 0.0
-    twin: str = "asymmetric"
-    extraction: ExtractionParams = field(default_factory=ExtractionParams)
-    world: WorldConfig = field(default_factory=WorldConfig)
-    restrict_to_scene_agents: bool = True
-    first_action_causes: bool = True
-    discard_crashed: bool = True
-    signed_lane_change: bool = False
-
-    @classmethod
-    def reference(cls, **changes) -> AnalysisConfig:
-        """The reference's method as far as it can be reproduced: asymmetric twins, ``WorldConfig.reference()``,
-        action 0 never a cause, crashed counterfactuals kept, the signed lane-change metric."""
-        return cls(twin="asymmetric", world=WorldConfig.reference(), first_action_causes=False,
-                   discard_crashed=False, signed_lane_change=True).replace(**changes)
-
-    @property
-    def metrics(self) -> RewardProfile:
-        """The reward metrics' constants of the analysis (a RewardProfile without weights)."""
-        return RewardProfile(signed_lane_change=self.signed_lane_change)
-
-    def __post_init__(self) -> None:
-        threshold = self.threshold
-        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not math.isfinite(threshold) \
-                or threshold < 0:
-            raise ConfigError(f"AnalysisConfig.threshold (λ_a) must be a finite number >= 0, got {threshold!r}")
-        object.__setattr__(self, "threshold", float(threshold))
-        if self.twin not in TWIN_FORMS:
-            raise ConfigError(f"AnalysisConfig.twin must be one of {TWIN_FORMS}, got {self.twin!r}")
-        if not isinstance(self.extraction, ExtractionParams):
-            raise ConfigError(f"AnalysisConfig.extraction must be ExtractionParams, got {self.extraction!r}")
-        if not isinstance(self.world, WorldConfig):
-            raise ConfigError(f"AnalysisConfig.world must be a WorldConfig, got {self.world!r}")
-        for name in ("restrict_to_scene_agents", "first_action_causes", "discard_crashed", "signed_lane_change"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"AnalysisConfig.{name} must be True or False, got {getattr(self, name)!r}")
-
-    def replace(self, **changes) -> AnalysisConfig:
-        """A copy with some options changed (ConfigError for unknown names)."""
-        known = {f.name for f in fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise ConfigError(f"unknown AnalysisConfig option(s) {unknown}; options are {sorted(known)}")
-        return replace(self, **changes)
-
-    def as_dict(self) -> dict:
-        return {"threshold": self.threshold, "twin": self.twin,
-                "extraction": {f.name: getattr(self.extraction, f.name) for f in fields(self.extraction)},
-                "world": {f.name: getattr(self.world, f.name) for f in fields(self.world)},
-                "restrict_to_scene_agents": self.restrict_to_scene_agents,
-                "first_action_causes": self.first_action_causes, "discard_crashed": self.discard_crashed,
-                "signed_lane_change": self.signed_lane_change}
 
 
 @dataclass(frozen=True, eq=False)
@@ -308,25 +232,25 @@ def _discover(recording: Recording, agents: tuple[int, ...], required: set[int],
     stats = {"affected_actions": 0, "pairs": 0, "links": 0, "candidate_world_steps": 0, "horizon_frames": 0,
              "simulated_world_steps": 0, "preroll_frames": 0, "mean_bodies": 0.0}
     affected = []                                     # in agent order
+    longest = config.horizon_frames(rate)
     for effect in usable:
         track = recording.track(effect)
         for index in range(1, len(actions[effect])):
             t_a = actions[effect][index].start_frame
             if affected_frames is not None and not affected_frames[0] <= t_a <= affected_frames[1]:
                 continue
-            horizon = action_horizon(recording, effect, actions[effect], index)
+            horizon = action_horizon(recording, effect, actions[effect], index, longest)
             if horizon < 1 or not track.first_frame < t_a < track.last_frame:
                 log.info("agent %s action %s (frame %s) has no horizon: skipped", effect, index, t_a)
                 continue
-            causes = [c for c in (causing_action(recording, other, actions[other], t_a, config.first_action_causes)
+            causes = [c for c in (causing_action(recording, other, actions[other], t_a, config.first_action_causes,
+                                                 config.world.continue_logs)
                                   for other in usable if other != effect) if c is not None]
-            affected.append(affected_action(recording, effect, actions[effect], index, causes))
+            affected.append(affected_action(recording, effect, actions[effect], index, causes, longest))
     learning += time.perf_counter() - extracted
     results = {}
     for group in _share_groups(affected):
-        found, spent = run_twin_tests(recording, group, threshold=config.threshold, twin=config.twin,
-                                      config=config.world, discard_crashed=config.discard_crashed,
-                                      metrics=config.metrics)
+        found, spent = run_twin_tests(recording, group, config)
         results.update(found)
         learning += spent["learning"]
         twin_worlds += spent["twin_worlds"]

@@ -196,7 +196,7 @@ class RunSettings:
 
     out_dir: Path
     thresholds: tuple[float, ...] = (0.0,)
-    twins: tuple[str, ...] = ("asymmetric",)
+    twins: tuple[str, ...] = ("symmetric",)
     jobs: int | None = 1
     force: bool = False
     progress: bool = True

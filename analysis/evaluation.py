@@ -15,7 +15,8 @@ The ground truth of a convoy scene is the single link between head and tail. Per
   of them (either direction), FP = the other pairs, FN = 1 − TP, TN = n(n−1)/2 − TP − FP − FN. An id the scene
   does not list still counts as an FP end and is added to the n agents, so TN stays ≥ 0.
 * **directed** (reported beside clean): ordered non-self pairs; only head → tail is true (tail → head is an FP),
-  TN = n(n−1) − TP − FP − FN.
+  TN = n(n−1) − TP − FP − FN. A scene whose truth link is found only reversed (tail → head without head → tail)
+  counts in ``reversed_only``: an explanation that names the right pair in the wrong direction.
 * **legacy**: the published ``evaluate_performance.py`` exactly. It keeps one dict of true and one of false
   links per cause; a link whose reverse was already stored increments that entry, otherwise
   ``links[cause] = {effect: 1}`` *replaces* the cause's entry, so several effects of one cause count once
@@ -220,6 +221,12 @@ def directed_counts(scene: SceneLinks) -> Counts:
     return Counts(tp, fp, fn, n * (n - 1) - tp - fp - fn)
 
 
+def found_only_reversed(scene: SceneLinks) -> bool:
+    """Whether the scene's links hold tail → head but not head → tail."""
+    pairs = set(scene.links)
+    return (scene.tail_id, scene.head_id) in pairs and (scene.head_id, scene.tail_id) not in pairs
+
+
 def v1_scene_scores(scene: SceneLinks) -> tuple[float, float, float]:
     """(precision, recall, F1) of one scene by the SimCARS v1 evaluator (§6.2: per scene, directed).
 
@@ -266,6 +273,7 @@ class Evaluation:
     directed: Counts | None
     seconds: tuple[float, ...]
     v1_scores: tuple[tuple[float, float, float], ...]
+    reversed_only: int = 0
 
     @property
     def time_mean(self) -> float | None:
@@ -282,6 +290,7 @@ class Evaluation:
                   "execution_time": _mean_stdev(self.seconds)}
         if self.directed is not None:
             result["directed"] = self.directed.to_json()
+            result["reversed_only"] = self.reversed_only
         result["v1_per_scene"] = {name: _mean_stdev([s[k] for s in self.v1_scores])
                                   for k, name in enumerate(("precision", "recall", "f1_score"))}
         return result
@@ -298,7 +307,8 @@ def evaluate(scenes: Sequence[SceneLinks], legacy: bool = False, label: str = ""
     twins = {s.twin for s in scenes}
     return Evaluation(label, thresholds.pop() if len(thresholds) == 1 else None,
                       twins.pop() if len(twins) == 1 else None, len(scenes), "legacy" if legacy else "clean",
-                      counts, directed, tuple(s.seconds for s in scenes), tuple(v1_scene_scores(s) for s in scenes))
+                      counts, directed, tuple(s.seconds for s in scenes), tuple(v1_scene_scores(s) for s in scenes),
+                      sum(found_only_reversed(s) for s in scenes))
 
 
 def result_paths(patterns: Iterable[str | os.PathLike], exclude: Iterable[str | os.PathLike] = ()) -> list[Path]:
@@ -418,7 +428,7 @@ def format_report(report: Report) -> str:
     lines = [f"counting: {counting}; links: {report.field}"]
     header = ["group", "scenes", "TP", "FP", "FN", "TN", "precision", "recall", "fallout", "F1", "time (s)"]
     if report.counting == "clean":
-        header += ["dir. P", "dir. R", "dir. F1"]
+        header += ["dir. P", "dir. R", "dir. F1", "rev. only"]
     rows = [header]
     for e in report.evaluations:
         c = e.counts
@@ -426,7 +436,7 @@ def format_report(report: Report) -> str:
                f"{c.recall:.3f}", f"{c.fallout:.4f}", f"{c.f1:.3f}", _seconds(e)]
         if e.directed is not None:
             d = e.directed
-            row += [f"{d.precision:.3f}", f"{d.recall:.3f}", f"{d.f1:.3f}"]
+            row += [f"{d.precision:.3f}", f"{d.recall:.3f}", f"{d.f1:.3f}", str(e.reversed_only)]
         rows.append(row)
     widths = [max(len(r[k]) for r in rows) for k in range(len(header))]
     for row in rows:
@@ -445,8 +455,14 @@ def format_report(report: Report) -> str:
 
 
 def summary_line(evaluation: Evaluation) -> str:
-    """One line: scenes, counting, precision, recall, F1, fallout."""
+    """One line: scenes, counting, precision, recall, F1, fallout; for the clean counting also the directed
+    precision, recall and F1 (head → tail) and the scenes whose truth link was found only reversed."""
     c = evaluation.counts
-    return (f"evaluation{' ' + evaluation.label if evaluation.label else ''}: {evaluation.scenes} scenes, "
+    line = (f"evaluation{' ' + evaluation.label if evaluation.label else ''}: {evaluation.scenes} scenes, "
             f"{evaluation.counting} counting against head ↔ tail: precision {c.precision:.3f}, recall "
             f"{c.recall:.3f}, F1 {c.f1:.3f}, fallout {c.fallout:.4f} (TP {c.tp}, FP {c.fp}, FN {c.fn}, TN {c.tn})")
+    d = evaluation.directed
+    if d is not None:
+        line += (f"; directed head → tail: precision {d.precision:.3f}, recall {d.recall:.3f}, F1 {d.f1:.3f}; "
+                 f"found only reversed in {evaluation.reversed_only} of {evaluation.scenes} scenes")
+    return line

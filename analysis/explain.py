@@ -1,6 +1,8 @@
-"""Explanations: one English sentence per causal link, from the two actions and the affected agent's reward profile.
+"""Explanations: one English sentence per causal link, from the two actions, the affected agent's reward profile and
+its best actions in the twin worlds.
 
-    "vehicle 12 braking at 31.2 s caused vehicle 15 to slow to 20 m/s, as vehicle 15 prioritises keeping its headway"
+    "vehicle 12 braking at 31.2 s caused vehicle 15 to slow to 20 m/s, as vehicle 15 prioritises keeping its headway;
+     had vehicle 12 not braked, vehicle 15 would have aimed for 25 m/s instead of 20 m/s"
 
 - The cause's verb compares its action k with its previous action k − 1: a lower speed goal → "braking", a higher one
   → "accelerating" (changes below ``SPEED_TOLERANCE`` m/s count as none), a lane goal that is the previous lane's
@@ -13,6 +15,10 @@
   at its best candidate (``LearntProfile.dominant_metric``): headway → "keeping its headway", collision → "safety",
   fast → "speed", slow → "driving slowly", lane change → "its lane choice". Without a positive contribution the
   sentence says so.
+- The counterfactual, when the link carries the two best actions: "had vehicle C not <done what it did>, vehicle A
+  would have aimed for <its best action in the counterfactual world> instead of <its best in the factual world>"
+  (speed goals, with the lane when the two lanes differ). The cause always precedes the effect (its action starts
+  before the affected one), as in the SCM, where C's intervention is upstream of A's planning.
 """
 
 from __future__ import annotations
@@ -77,6 +83,30 @@ def _cause_verb(change: dict) -> str:
     return " and ".join(parts) if parts else "keeping speed"
 
 
+def _undone(change: dict) -> str:
+    """What the cause did, as "had vehicle C not ..." says it."""
+    if change["speed"] == "first":
+        return f"headed for {_speed(change['value'])}"
+    parts = {"down": ["braked"], "up": ["accelerated"]}.get(change["speed"], [])
+    lane = change["lane"]
+    if lane in ("left", "right"):
+        parts.append(f"changed lane {lane}")
+    elif lane is not None:
+        parts.append(f"moved {lane}")
+    return " and ".join(parts) if parts else "kept its speed"
+
+
+def _aim(action, other, frame_rate: float, first_frame: int) -> str:
+    """A best action as a goal: its speed, with the goal's time when the speeds agree and its lane when the lanes
+    differ from ``other``'s."""
+    text = _speed(action.speed)
+    if float(action.speed) == float(other.speed) and float(action.speed_frame) != float(other.speed_frame):
+        text += f" by {(float(action.speed_frame) - first_frame) / frame_rate:.1f} s"
+    if action.lane is not None and other.lane is not None and int(action.lane) != int(other.lane):
+        text += f" in lane {int(action.lane)}"
+    return text
+
+
 def _effect_phrase(change: dict) -> str:
     parts = []
     lane = change["lane"]
@@ -96,9 +126,11 @@ def _effect_phrase(change: dict) -> str:
 
 def explain_link(cause_id: int, cause_actions: Sequence[TimedAction], cause_index: int, effect_id: int,
                  effect_actions: Sequence[TimedAction], effect_index: int, profile: LearntProfile | None = None, *,
-                 road_map: RoadMap | None = None, frame_rate: float = 25.0, first_frame: int = 0) -> str:
+                 road_map: RoadMap | None = None, frame_rate: float = 25.0, first_frame: int = 0,
+                 factual_best=None, counterfactual_best=None) -> str:
     """The sentence for the link (cause_id, cause_index) → (effect_id, effect_index) (module docstring); times in
-    seconds since ``first_frame`` (the recording's first frame number)."""
+    seconds since ``first_frame`` (the recording's first frame number); ``factual_best`` and
+    ``counterfactual_best`` (Actions) give the counterfactual clause."""
     cause = cause_actions[cause_index]
     cause_change = describe_change(cause_actions[cause_index - 1] if cause_index > 0 else None, cause, road_map)
     effect = effect_actions[effect_index]
@@ -111,6 +143,11 @@ def explain_link(cause_id: int, cause_actions: Sequence[TimedAction], cause_inde
         sentence += f", as vehicle {effect_id} prioritises {METRIC_PHRASES[metric]}"
     elif profile is not None:
         sentence += f", although no metric of vehicle {effect_id}'s learnt profile rewards its choice"
+    if factual_best is not None and counterfactual_best is not None:
+        clock = (frame_rate, first_frame)
+        sentence += (f"; had vehicle {cause_id} not {_undone(cause_change)}, vehicle {effect_id} would have aimed for "
+                     f"{_aim(counterfactual_best, factual_best, *clock)} instead of "
+                     f"{_aim(factual_best, counterfactual_best, *clock)}")
     return sentence
 
 
@@ -133,4 +170,5 @@ def _explain(link: Link, graph: CausalGraph, profiles, road_map) -> str:
     return explain_link(link.cause_id, graph.actions[link.cause_id], link.cause_index, link.effect_id,
                         graph.actions[link.effect_id], link.effect_index,
                         profiles.get((link.effect_id, link.effect_index)), road_map=road_map,
-                        frame_rate=graph.frame_rate, first_frame=graph.first_frame)
+                        frame_rate=graph.frame_rate, first_frame=graph.first_frame, factual_best=link.factual_best,
+                        counterfactual_best=link.counterfactual_best)

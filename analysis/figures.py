@@ -14,8 +14,9 @@
 The planned paths come from re-simulating just that pair (``twin_paths``) in the worlds of the twin-world test
 (``twins``): a World from the recording at t_c (the start of C's action k) with A and C simulated and every other
 vehicle replayed; the counterfactual world ``do(C, a_{k−1}, t_c, causing=True)``; the factual world C's record
-(asymmetric form) or ``do(C, a_k, t_c, causing=True)`` (symmetric); at t_a ``do(A, best action of that world,
-t_a)``. matplotlib is imported only when a figure is drawn (``pip install 'simcars[render]'``).
+(asymmetric form; left out from t_a when C follows A in its lane, as the analysis's ``followers_yield``) or
+``do(C, a_k, t_c, causing=True)`` with C's later actions (symmetric); at t_a ``do(A, best action of that world,
+t_a)`` with the analysis's right of way. matplotlib is imported only when a figure is drawn (``pip install 'simcars[render]'``).
 """
 
 from __future__ import annotations
@@ -29,13 +30,14 @@ import numpy as np
 
 from simcars.envs import BodyMode, World
 from simcars.envs.planner import METRICS
+from simcars.envs.recorded import tracks_in_window
 from simcars.envs.render import box_corners
 from simcars.replay import ConfigError, Recording, SceneError
 from simcars.replay.atomic import write_bytes_atomic
 
 from .explain import METRIC_PHRASES
 from .profiles import LearntProfile
-from .twins import kept_action
+from .twins import kept_action, recorded_followers
 
 __all__ = ["AFFECTED_COLOUR", "BACKGROUND_COLOUR", "CAUSE_COLOUR", "LINE_STYLES", "TwinPaths", "figure_pngs",
            "profile_figure", "require_matplotlib", "save_figures", "twin_paths", "twin_world_figure"]
@@ -111,18 +113,21 @@ def twin_paths(recording: Recording, analysis, link) -> TwinPaths:
     t_c = int(cause_actions[pair.cause_index].start_frame)
     t_a, horizon = profile.start_frame, profile.horizon
     last = t_a + horizon
-    others = [i for i, t in recording.tracks.items()
-              if i not in (a, c) and t.first_frame <= last and t.last_frame >= t_c]
-    world = World.from_recording(recording, t_c, [a, c], last_frame=last, config=analysis.config.world,
+    config = analysis.config
+    others = [t.id for t in tracks_in_window(recording, t_c, last, config.world.continue_logs) if t.id not in (a, c)]
+    world = World.from_recording(recording, t_c, [a, c], last_frame=last, config=config.world,
                                  replayed=others).clone(2)                       # world 0 factual, 1 counterfactual
     if pair.twin == "symmetric":
-        world.do(c, cause_actions[pair.cause_index].action, t_c, worlds=[0], causing=True)
+        later = [(action.start_frame, action.action) for action in cause_actions[pair.cause_index + 1:]]
+        world.do(c, cause_actions[pair.cause_index].action, t_c, worlds=[0], causing=True, then=later)
     kept = kept_action(recording, c, cause_actions, pair.cause_index)
     world.do(c, kept.action, t_c, worlds=[1], causing=True)
     while world.frame < t_a:
         world.step()
-    world.do(a, pair.factual_best, t_a, worlds=[0])
-    world.do(a, pair.counterfactual_best, t_a, worlds=[1])
+    if config.followers_yield and recorded_followers(world, a, {c}):
+        world.remove(c, worlds=[0])
+    world.do(a, pair.factual_best, t_a, worlds=[0], right_of_way=config.affected_right_of_way)
+    world.do(a, pair.counterfactual_best, t_a, worlds=[1], right_of_way=config.affected_right_of_way)
     states = [_simulated(world)]
     for _ in range(horizon):
         world.step()

@@ -60,7 +60,7 @@ import numpy as np
 from simcars.envs import Action, BodyMode, World, WorldConfig
 from simcars.envs.environment import BodyGeometry, entry_forces, entry_headways
 from simcars.envs.lanes import LaneIndex
-from simcars.envs.recorded import recorded_states
+from simcars.envs.recorded import recorded_states, tracks_in_window
 from simcars.envs.trig import Trig
 from simcars.envs.vehicles import body_params
 from simcars.envs.extraction import TimedAction
@@ -171,7 +171,7 @@ class RecordedTimeline:
     def _vectorised(self, recording, body_ids, observed_ids, config) -> None:
         first, last = self.first_frame, self.last_frame
         if body_ids is None:
-            tracks = [t for t in recording.tracks.values() if t.first_frame <= last and t.last_frame >= first]
+            tracks = tracks_in_window(recording, first, last, config.continue_logs)
         else:
             tracks = [recording.track(int(i)) for i in body_ids]
         if not tracks:
@@ -185,7 +185,8 @@ class RecordedTimeline:
             raise SceneError(f"timeline bodies {missing} are not recorded in frames {first}..{last}")
         self.body_ids = tuple(chosen)
         rows = np.array([column[i] for i in chosen], dtype=np.int64)
-        states = recorded_states(recording, tracks, first - 1, last, config.unwrap_heading)   # row 0: first − 1
+        states = recorded_states(recording, tracks, first - 1, last, config.unwrap_heading,   # row 0: first − 1
+                                 config.continue_logs)
         g = BodyGeometry.of(body_params(tracks, recording.meta.dataset))
         trig = Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd")
         lanes = LaneIndex(recording.road_map, config.follow_successors, config.reference_lane_projection)
@@ -204,7 +205,7 @@ class RecordedTimeline:
                 frames = slice(lo, min(lo + chunk, count + 1))
                 count_here = frames.stop - frames.start
                 worlds, bodies = np.repeat(np.arange(count_here), len(rows)), np.tile(rows, count_here)
-                fx, fy, _ = entry_forces(px[frames], py[frames], vx[frames], vy[frames], cos_h[frames],
+                fx, fy, *_ = entry_forces(px[frames], py[frames], vx[frames], vy[frames], cos_h[frames],
                                          sin_h[frames], present[frames], known[frames], worlds, bodies, g, dt,
                                          config.exact_contact, config.contact_model)
                 headway = entry_headways(px[frames], py[frames], cos_h[frames], sin_h[frames], present[frames],
@@ -240,14 +241,16 @@ class RecordedTimeline:
             action_done=True)
 
 
-def action_horizon(recording: Recording, body_id: int, actions: Sequence[TimedAction], index: int) -> int:
-    """H (frames) of action ``index``: until the next action starts; the last action until the body's last frame."""
+def action_horizon(recording: Recording, body_id: int, actions: Sequence[TimedAction], index: int,
+                   max_frames: int | None = None) -> int:
+    """H (frames) of action ``index``: until the next action starts; the last action until the body's last frame;
+    at most ``max_frames`` when given."""
     if not 0 <= index < len(actions):
         raise ConfigError(f"body {body_id} has actions 0..{len(actions) - 1}, not {index}")
     start = actions[index].start_frame
-    if index + 1 < len(actions):
-        return int(actions[index + 1].start_frame - start)
-    return int(recording.track(body_id).last_frame - start)
+    end = actions[index + 1].start_frame if index + 1 < len(actions) else recording.track(body_id).last_frame
+    horizon = int(end - start)
+    return horizon if max_frames is None else min(horizon, int(max_frames))
 
 
 # ---------------------------------------------------------------------------------------------- distances
@@ -485,12 +488,14 @@ def fit_profile(plan: Plan, observed: ObservedOutcome, observed_action: TimedAct
 def learn_profile(recording: Recording, body_id: int, actions: Sequence[TimedAction], index: int, *,
                   config: WorldConfig | None = None, timeline: RecordedTimeline | None = None,
                   body_ids: Sequence[int] | None = None, keep_design: bool = False,
-                  metrics: RewardProfile | None = None) -> LearntProfile:
+                  metrics: RewardProfile | None = None, max_horizon: int | None = None,
+                  right_of_way: bool = False) -> LearntProfile:
     """Learn the reward profile of action ``index`` (≥ 0) of ``body_id``'s extracted ``actions``: one batched rollout
     of every candidate from the recorded state at the action's start, horizon until the next action (or the data
-    end); observed outcome from ``timeline`` (built over the action when not given). ``body_ids`` limits the World's
-    bodies (default: every track of the recording alive in the horizon); ``metrics`` as ``fit_profile``."""
-    horizon = action_horizon(recording, body_id, actions, index)
+    end, at most ``max_horizon`` frames); observed outcome from ``timeline`` (built over the action when not given).
+    ``body_ids`` limits the World's bodies (default: every track of the recording alive in the horizon); ``metrics``
+    as ``fit_profile``; ``right_of_way`` as ``planner.simulate_candidates``."""
+    horizon = action_horizon(recording, body_id, actions, index, max_horizon)
     start = int(actions[index].start_frame)
     if horizon < 1:
         raise SceneError(f"action {index} of body {body_id} starts at frame {start} with no frame left after it")
@@ -498,6 +503,6 @@ def learn_profile(recording: Recording, body_id: int, actions: Sequence[TimedAct
         timeline = RecordedTimeline(recording, start, start + horizon, body_ids, config, observed_ids=[body_id])
     observed = timeline.observed(body_id, start, horizon)
     world = World.from_recording(recording, start, body_ids, last_frame=start + horizon, config=config)
-    plan = simulate_candidates(world, body_id, start, horizon, profile=metrics)
+    plan = simulate_candidates(world, body_id, start, horizon, profile=metrics, right_of_way=right_of_way)
     return fit_profile(plan, observed, actions[index], body_id=body_id, action_index=index, horizon=horizon,
                        frame_rate=recording.meta.frame_rate, keep_design=keep_design, metrics=metrics)

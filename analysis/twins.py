@@ -1,70 +1,90 @@
-"""The twin-world test (spec/method.md §8.3–8.4): did agent C's action cause agent A's action?
+"""The twin-world test: did agent C's action cause agent A's action?
 
 For an affected action a_A of agent A (start t_a, horizon H frames, learnt reward profile W) and a causing agent C
-whose action k is in force at t_a (start_k < t_a and (k is C's last action or start_{k+1} ≥ t_a); C's record must
-also cover t_a), the *counterfactual* world is the one where C did not take action k: from t_c = start_k C is
-simulated (controller + dynamics) holding its previous action k − 1 for the rest of the horizon — the intervention
-``do(C, action_{k−1}, t_c)`` on C's controller input, with the causing car's torque clamp
-(``WorldConfig.causing_min_torque``; the reference's −163 N·m defect of §12.2 is opt-in). A is planned at t_a with W
-fixed in the factual and the counterfactual world (every candidate simulated, the first strict argmax kept), and
+whose action k is in force at t_a (start_k < t_a and (k is C's last action or start_{k+1} ≥ t_a)), the
+*counterfactual* world is the one where C did not take action k: from t_c = start_k C is simulated (controller +
+dynamics) holding its previous action k − 1 — the intervention ``do(C, action_{k−1}, t_c)`` on C's controller input,
+as the reference does. A is planned at t_a with W fixed in the factual and the counterfactual world (every
+candidate simulated, the first strict argmax kept), and
 
     link C → A  iff  d_a(best_factual, best_counterfactual) > λ_a  and C did not crash (below)
                                                                    (strict; NaN never links)
 
-First actions. The reference never tests C's action 0 (§12.11): it has no previous action. But action 0 is what C
-does from the moment it is first seen, often the very manoeuvre A answers (a leader that brakes from the edge of
-the recording, the follower entering behind it). Its counterfactual keeps what the record starts with
-(``held_action``: the recorded speed and lane at the action's start, held from there). ``first_action=False``
-restores the reference's pairs. (A's own action 0 is still never explained: no cause can start before A is seen.)
+The cause always starts before the effect (start_k < t_a), so a link runs forward in time, and in the SCM C's
+intervention is upstream of A's planning. What keeps links running from the cause to the effect (README, "Which
+way the links run") — each an ``AnalysisConfig`` switch, all off in ``AnalysisConfig.reference()``:
 
-Crashed counterfactuals. C keeps its previous action blindly — it does not react to anyone — so holding a speed it
-gave up for a reason (its own leader braking) often drives it into that leader. From then on A faces a pile-up,
-not a world where only C's decision differs, and A's changed best action says nothing about C's decision. So a
-pair links only if C's *first* collision (|F_env| > F_lim = 1000 N, the collision metric's limit) in its
-counterfactual world — where A follows its record — is with A or comes after t_a + H (``TwinSweep`` notes the boxes
-C's box overlaps at that frame; a body outside the World's state counts as someone else). On 100 synthetic convoy
-scenes (asymmetric, λ_a = 0) the rule removes 13 of 21 false links and 2 of 85 true ones (README "Performance").
-``discard_crashed=False`` keeps such pairs, as the reference does.
+- Reflexes. C holds its earlier *decision*, not a blindness to the car ahead: its controller keeps a safe gap to
+  every body ahead of it (``WorldConfig.causing_keeps_gap``, ``controller`` "Gap keeping"). In the reference, a
+  follower that braked for its leader keeps its faster previous action in its counterfactual, runs into the leader's
+  braking candidates, and the leader's best plan changes to escape — a link from the follower to the leader that no
+  driver model would draw.
+- Right of way. A's candidates feel only the contacts A is at fault for (``World.do``'s ``right_of_way``,
+  ``contacts`` "Fault"): the recorded drivers around A replay their logs and cannot react to A's alternative
+  actions, so one that would run into A from behind does not push it.
+- Followers. A cause that follows A in its lane at t_a (``recorded_followers``) is left out of A's factual
+  candidate worlds: its blind replay would run into A's alternatives there, while its counterfactual self keeps
+  its gap — it can only affect A by contact, as A's metrics look ahead. In its own counterfactual world it is
+  simulated as usual.
+- Horizon. The outcome of a candidate is read at most ``outcome_horizon_s`` = 5 s after t_a, the candidate grid's
+  longest goal time; beyond it one held goal no longer describes a driver (the reference simulates to the next
+  action, up to 18 s on the convoy scenes, over which almost every candidate crashes).
+- Continued logs and onsets (``WorldConfig.continue_logs``, ``ExtractionParams.refine_starts``): a leader that
+  leaves the camera's view drives on, so its follower's outcome still sees it, and it can still be a cause;
+  manoeuvre starts are found to the frame, so a follower reacting 0.3 s after its leader does not seem to act first.
 
-Two twin forms (DESIGN.md "Fidelity"):
-- ``asymmetric`` (the reference): in the factual world C replays its record; only the counterfactual simulates C.
-  C's simulation error therefore also separates the two worlds (§12.12).
-- ``symmetric``: C is simulated from t_c in both worlds — with its actual action k in the factual world, with k − 1
-  in the counterfactual — so only the intervention differs.
+First actions. The reference never tests C's action 0: it has no previous action. But action 0 is what C does
+from the moment it is first seen, often the very manoeuvre A answers. Its counterfactual keeps what the record
+starts with (``held_action``: the recorded speed and lane at the action's start, held from there).
+``first_action=False`` restores the reference's pairs. (A's own action 0 is never explained: no cause can start
+before A is seen.)
+
+Crashed counterfactuals. A pair links only if C's *first* collision (|F_env| > F_lim = 1000 N, the collision
+metric's limit) in its counterfactual world — where A follows its record — is with A or comes after t_a + H
+(``TwinSweep`` notes the boxes C's box overlaps at that frame; a body outside the World's state counts as someone
+else): from a pile-up on, A's changed best action says nothing about C's decision. With gap keeping such crashes
+are rare. ``discard_crashed=False`` keeps such pairs, as the reference does.
+
+Two twin forms:
+- ``asymmetric`` (the reference): in the factual world C replays its record; only the counterfactual simulates C,
+  so C's simulation error also separates the two worlds.
+- ``symmetric`` (the default): C is simulated from t_c in both worlds — with its actual actions (k and the later
+  ones, switched at their start frames) in the factual world, holding k − 1 in the counterfactual — so only the
+  intervention differs, at the price of C's simulation error in the factual world too.
 
 Batching (``TwinSweep``): all affected actions of a scene share ONE World, stepped once per frame from the earliest
 t_c: world 0 the recorded world (learning, and the asymmetric factual world), one world per distinct intervention
 (counterfactual, and for the symmetric form factual) from its t_c to the last t_a that needs it (a counterfactual
 one to the last t_a + H, for its crashes) — an intervention's world does not depend on the affected action — and,
 from each affected action's t_a to t_a + H, its candidates: world 0 cloned per candidate, with the twin worlds'
-candidates *forked* from them only when A comes within contact reach of the cause (until then they are the same
-simulation; ``TwinSweep``). The profile W is learnt from world 0's candidates (``profiles``) and scores every world.
-(In world 0 nothing is intervened, so its state at t_a equals a World built at t_a.)
+candidates *forked* from them only when A can affect C or C can affect A (until then they are the same simulation;
+``TwinSweep``). The profile W is learnt from world 0's candidates (``profiles``) and scores every world.
 
 Bodies: the World's state holds only the affected and the causing agents; every other track alive in the window
 is a *replayed* body (``simcars.envs.replayed``): kept once for all worlds, it replays its log, pushes the
-simulated bodies and counts for their headway, exactly as a recorded body of the state would
-(``tests/test_world.py`` and ``tests/test_twins.py`` check the equality; up to the order of summation when three
-or more bodies touch one), while the cost per world stays that of the few simulated bodies. No driving-direction
-rule: a crashed candidate can be thrown across the median into the other carriageway (seen on the built-in
-scenes).
+simulated bodies and counts for their headway and their gap keeping, exactly as a recorded body of the state would
+(``tests/test_twins.py`` checks the equality with a World holding every body; up to the order of summation when
+three or more bodies touch one), while the cost per world stays that of the few simulated bodies.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from simcars.envs import Action, Outcome, World, WorldConfig
+from simcars.envs import Action, BodyMode, Outcome, World
 from simcars.envs.contacts import boxes_overlap
+from simcars.envs.controller import GAP_RANGE, safe_speed
 from simcars.envs.extraction import TimedAction, recorded_speed
+from simcars.envs.recorded import tracks_in_window
 from simcars.envs.planner import (Candidates, Plan, RewardProfile, first_best, planning_candidates,
                                   reward_features, rewards)
 from simcars.replay import ConfigError, Recording, SceneError
 
+from .config import TWIN_FORMS, AnalysisConfig
 from .profiles import (LearntProfile, RecordedTimeline, action_dict, action_distance, action_horizon, fit_profile,
                        outcome_row)
 
@@ -72,8 +92,6 @@ __all__ = ["TWIN_FORMS", "AffectedAction", "AffectedResult", "CausingAction", "P
            "action_in_force", "affected_action", "causing_action", "held_action", "kept_action", "run_twin_tests",
            "twin_tests"]
 
-#: The two twin-world forms.
-TWIN_FORMS = ("asymmetric", "symmetric")
 def action_in_force(actions: Sequence[TimedAction], frame: int, first_action: bool = True) -> int | None:
     """Index k of the action in force at ``frame`` (start_k < frame and (k last or start_{k+1} ≥ frame)), or None;
     with ``first_action`` False action 0 is never a cause (the reference, §12.11)."""
@@ -107,6 +125,7 @@ class CausingAction:
     index: int
     action: TimedAction
     previous: TimedAction
+    later: tuple[TimedAction, ...] = ()
 
     @property
     def start_frame(self) -> int:
@@ -114,18 +133,20 @@ class CausingAction:
 
 
 def causing_action(recording: Recording, agent_id: int, actions: Sequence[TimedAction], frame: int,
-                   first_action: bool = True) -> CausingAction | None:
+                   first_action: bool = True, after_log: bool = False) -> CausingAction | None:
     """The CausingAction of ``agent_id`` at affected frame ``frame``, or None when it has no action in force (none
-    but action 0 when ``first_action`` is False), its record does not cover ``frame`` (it has left), or its action
-    starts where it cannot be simulated. The previous action is ``kept_action``."""
+    but action 0 when ``first_action`` is False), its record does not cover ``frame`` (it has left the field of
+    view; with ``after_log`` — the World continues logs, ``WorldConfig.continue_logs`` — it is still a cause), or
+    its action starts where it cannot be simulated. The previous action is ``kept_action``."""
     k = action_in_force(actions, frame, first_action)
     if k is None:
         return None
     track = recording.track(agent_id)
     start = int(actions[k].start_frame)
-    if track.last_frame < frame or not track.first_frame < start < track.last_frame:
+    if (track.last_frame < frame and not after_log) or not track.first_frame < start < track.last_frame:
         return None
-    return CausingAction(int(agent_id), k, actions[k], kept_action(recording, agent_id, actions, k))
+    return CausingAction(int(agent_id), k, actions[k], kept_action(recording, agent_id, actions, k),
+                         tuple(actions[k + 1:]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,6 +240,8 @@ class AffectedAction:
 
 #: Slack (m) of the fork test, so that rounding never keeps a world shared that contact could separate.
 FORK_SLACK = 1e-6
+#: Slack (m/s) of the gap-keeping fork test, likewise for a safe speed that could change C's speed goal.
+GAP_FORK_SLACK = 1e-9
 
 
 class _Job:
@@ -250,32 +273,33 @@ class TwinSweep:
     affected action that needs it has started (an intervention's world does not depend on the affected action:
     everyone else replays the log), a counterfactual one until that action has ended: C's first crash there
     (``_record_crashes``) decides ``PairResult.cause_crashed``. At an affected action's t_a its worlds join: world 0
-    cloned per candidate, and per cause a *carrier* — the intervention's world with A removed. Candidate k of a twin
-    world w follows candidate k of world 0 exactly as long as A stays out of contact reach (sum of the half
-    diagonals) of C — C's simulated box in the carrier and C's recorded box in world 0 — since only contacts couple
-    A to C before the outcome is read; a pair (w, k) whose A comes within reach of either at frame f + 1 *forks*: it
-    is rebuilt from frame f (world 0's candidate k with C's state from the carrier) and simulated on its own.
-    At t_a + H the outcomes are read (a pair that never forked takes world 0's candidate k with C from the carrier, for A's
-    headway to C) and the action's worlds leave. The outcomes equal those of ``simulate_candidates`` on the twin
-    worlds (``tests/test_twins.py``); a cause that never comes near A's candidates costs one world instead of K.
+    cloned per candidate (the causes following A left out, ``recorded_followers``), and per cause a *carrier* — the
+    intervention's world with A removed. Candidate k of a twin world w follows candidate k of world 0 exactly as long
+    as neither can affect the other: A stays out of contact reach (sum of the half diagonals) of C — C's simulated
+    box in the carrier and C's recorded box in world 0 — and, where C keeps a gap, C's safe speed behind A's
+    candidate stays above the speed goal C follows in the carrier (C's goal is the minimum over the bodies ahead).
+    A pair (w, k) that comes within contact reach at frame f + 1 *forks*: it is rebuilt from frame f (world 0's
+    candidate k with C's state from the carrier) and simulated on its own; one whose C would slow for A forks at the
+    frame itself, before C's controls are computed. At t_a + H the outcomes are read (a pair that never forked
+    takes world 0's candidate k with C from the carrier, for A's headway to C) and the action's worlds leave. The
+    outcomes equal those of ``simulate_candidates`` on the twin worlds (``tests/test_twins.py``); a cause that never
+    comes near A's candidates costs one world instead of K.
     """
 
-    def __init__(self, recording: Recording, affected: Sequence[AffectedAction], twin: str, config: WorldConfig,
-                 body_pool: Sequence[int] | None = None, metrics: RewardProfile | None = None):
-        if twin not in TWIN_FORMS:
-            raise ConfigError(f"twin must be one of {TWIN_FORMS}, got {twin!r}")
+    def __init__(self, recording: Recording, affected: Sequence[AffectedAction], config: AnalysisConfig,
+                 body_pool: Sequence[int] | None = None):
         if not affected:
             raise ConfigError("a TwinSweep needs at least one affected action")
-        self.twin, self.affected = twin, list(affected)
-        self.metrics = metrics or RewardProfile()
+        self.config, self.affected, self.twin = config, list(affected), config.twin
+        self.metrics = config.metrics
         causes = [c for a in affected for c in a.causes]
         first = min([*(a.start_frame for a in affected), *(c.start_frame for c in causes)])
         last = max(a.end_frame for a in affected)
         simulated = sorted({a.agent_id for a in affected} | {c.agent_id for c in causes})
-        pool = recording.track_ids if body_pool is None else tuple(int(i) for i in body_pool)
-        self.bodies = tuple(sorted({int(i) for i in pool if recording.track(i).last_frame >= first
-                                    and recording.track(i).first_frame <= last} | set(simulated)))
-        self.world = World.from_recording(recording, first, simulated, last_frame=last, config=config,
+        window = {t.id for t in tracks_in_window(recording, first, last, config.world.continue_logs)}
+        pool = window if body_pool is None else window & {int(i) for i in body_pool}
+        self.bodies = tuple(sorted(pool | set(simulated)))
+        self.world = World.from_recording(recording, first, simulated, last_frame=last, config=config.world,
                                           replayed=[i for i in self.bodies if i not in simulated])
         interventions: dict[tuple[int, int, str], tuple[CausingAction, int]] = {}          # key → (cause, last t_a)
         for a in affected:
@@ -327,7 +351,8 @@ class TwinSweep:
         worlds = self.world.select([0]).clone(len(starting))
         for row, ((_, _, variant), cause) in enumerate(starting):
             action = cause.previous if variant == "counterfactual" else cause.action
-            worlds.do(cause.agent_id, action.action, frame, worlds=[row], causing=True)
+            later = [(a.start_frame, a.action) for a in cause.later] if variant == "factual" else ()
+            worlds.do(cause.agent_id, action.action, frame, worlds=[row], causing=True, then=later)
         for row, (key, _) in enumerate(starting):
             self._row[key] = self.world.batch_size + row
         self.world = self.world.join(worlds)
@@ -341,8 +366,12 @@ class TwinSweep:
             carriers += [self._row[(c.agent_id, c.index, "factual")] for c in affected.causes]
         cause_ids = [c.agent_id for c in affected.causes] * (2 if self.twin == "symmetric" else 1)
         joining = self.world.select([0]).clone(count).join(self.world.select(carriers))
-        joining.do(agent, candidates.tiled(1), frame, worlds=np.arange(count))
+        joining.do(agent, candidates.tiled(1), frame, worlds=np.arange(count),
+                   right_of_way=self.config.affected_right_of_way)
         joining.remove(agent, worlds=np.arange(count, count + len(carriers)))
+        if self.config.followers_yield:
+            for follower in recorded_followers(self.world, agent, {c.agent_id for c in affected.causes}):
+                joining.remove(follower, worlds=np.arange(count))
         offset = self.world.batch_size
         self.world = self.world.join(joining)
         a = self.world.column(agent)
@@ -351,7 +380,7 @@ class TwinSweep:
         reach2 = ((half_diagonal[a] + half_diagonal[c] + FORK_SLACK) ** 2)[:, None]
         job = _Job(affected, candidates, cause_ids, offset + np.arange(count),
                    offset + count + np.arange(len(carriers)), reach2)
-        forking = self._forking(job)
+        forking = self._forking(job) | self._gap_forking(job)
         if forking.any():
             self._add_forks([(job, self._fork(job, forking, self.world, job.base, job.carriers))])
         return job
@@ -367,6 +396,31 @@ class TwinSweep:
         rx, ry = s.px[job.base][:, c].T, s.py[job.base][:, c].T                                # (W − 1, K)
         near_recorded = ((ax - rx) ** 2 + (ay - ry) ** 2 <= job.reach2) & (s.present[job.base][:, c].T == 1)
         return job.pending & (near_simulated | near_recorded)
+
+    def _gap_forking(self, job: _Job) -> np.ndarray:
+        """(W − 1, K) pairs of ``job`` not yet forked whose C keeps a gap and would now slow for A's candidate: C's
+        safe speed behind A (candidate k of world 0) is below the speed goal C follows in its carrier, where A is
+        absent (``controller`` "Gap keeping": the goal is the minimum over the bodies ahead, so a larger safe speed
+        changes nothing). A small slack makes the test conservative."""
+        s = self.world.state
+        keeping = s.keeps_gap[job.carriers, [self.world.column(i) for i in job.cause_ids]] == 1
+        if not keeping.any():
+            return np.zeros_like(job.pending)
+        a = self.world.column(job.affected.agent_id)
+        c = np.array([self.world.column(i) for i in job.cause_ids], dtype=np.int64)
+        limit = self.world.gap_speed_limits(job.carriers, c)
+        goal = np.minimum(s.speed_goal[job.carriers, c], limit)[:, None]                       # (W − 1, 1)
+        cx, cy = s.px[job.carriers, c][:, None], s.py[job.carriers, c][:, None]
+        cos_c, sin_c = s.cos_h[job.carriers, c][:, None], s.sin_h[job.carriers, c][:, None]
+        dx, dy = s.px[job.base, a] - cx, s.py[job.base, a] - cy                                # (W − 1, K)
+        along = cos_c * dx + sin_c * dy
+        g = self.world.geometry
+        width = g.half_width[a] + g.half_width[c][:, None]
+        ahead = (along > 0.0) & (along <= GAP_RANGE) & (dx * dx + dy * dy < along * along + width * width)
+        ahead &= (s.present[job.base, a] == 1) & (s.present[job.carriers, c] == 1)[:, None]
+        leader_speed = s.vx[job.base, a] * cos_c + s.vy[job.base, a] * sin_c
+        safe = safe_speed(along - g.half_length[a] - g.half_length[c][:, None], leader_speed)
+        return job.pending & keeping[:, None] & ahead & (safe < goal + GAP_FORK_SLACK)
 
     def _fork(self, job: _Job, pairs: np.ndarray, source: World, base: np.ndarray, carriers: np.ndarray) -> World:
         """The worlds of ``pairs``: world 0's candidate k with C's state from carrier w (rows of ``source``)."""
@@ -404,11 +458,18 @@ class TwinSweep:
             sizes = np.cumsum([0, *(world.batch_size for _, world in forks)])
             self._add_forks([(job, stepped.select(np.arange(lo, hi)))
                              for (job, _), lo, hi in zip(forks, sizes[:-1], sizes[1:])])
+        gap_forks = []
+        for job in live:                          # C's controls of the coming step would see A: fork from now
+            forking = self._gap_forking(job)
+            if forking.any():
+                gap_forks.append((job, self._fork(job, forking, self.world, job.base, job.carriers)))
+        self._add_forks(gap_forks)
 
     def _finish(self, job: _Job) -> Plan:
         """The job's Plan (outcomes of every (world, candidate) at t_a + H)."""
         agent, count = job.affected.agent_id, len(job.candidates)
-        fields = ("lane_transitions", "final_speed", "dist_headway", "max_env_force", "action_done", "present")
+        fields = ("lane_transitions", "final_speed", "dist_headway", "max_env_force", "action_done", "present",
+                  "max_fault_force")
 
         def values(world: World) -> dict[str, np.ndarray]:
             outcome = world.outcome([agent])
@@ -426,7 +487,8 @@ class TwinSweep:
                 shaped[name][job.fork_keys[0] + 1, job.fork_keys[1]] = forked[name]
             if shared is not None:
                 shaped[name][w + 1, k] = shared[name]
-        outcome = Outcome(*(shaped[name] for name in fields), body_ids=np.array([agent]), frame=self.world.frame)
+        outcome = Outcome(*(shaped[name] for name in fields[:-1]), body_ids=np.array([agent]), frame=self.world.frame,
+                          max_fault_force=shaped["max_fault_force"])
         return Plan(job.candidates, outcome, reward_features(outcome, self.metrics), None, None)
 
     def _record_crashes(self) -> None:
@@ -471,12 +533,28 @@ class TwinSweep:
         self._row = {key: int(renumber[row]) for key, row in self._row.items()}
 
 
+def recorded_followers(world: World, agent: int, among: Collection[int], row: int = 0) -> list[int]:
+    """The bodies ``among`` (ids) that are RECORDED in ``world``'s state and follow ``agent`` in its lane in world
+    ``row`` now: centre behind A's along A's heading, within 100 m, lateral offset below the half-width sum (module
+    docstring, "Followers")."""
+    s, g = world.state, world.geometry
+    a = world.column(agent)
+    dx, dy = s.px[row] - s.px[row, a], s.py[row] - s.py[row, a]
+    along = s.cos_h[row, a] * dx + s.sin_h[row, a] * dy
+    across = -s.sin_h[row, a] * dx + s.cos_h[row, a] * dy
+    behind = (along < 0) & (along >= -GAP_RANGE) & (np.abs(across) < g.half_width + g.half_width[a])
+    behind &= (s.present[row] == 1) & (world.modes[row] == BodyMode.RECORDED)
+    behind[a] = False
+    return [int(i) for i in world.body_ids[behind] if int(i) in among]
+
+
 def affected_action(recording: Recording, agent_id: int, actions: Sequence[TimedAction], index: int,
-                    causes: Sequence[CausingAction] = ()) -> AffectedAction:
-    """The AffectedAction of action ``index`` of ``agent_id``'s extracted ``actions`` with ``causes``, checked:
-    SceneError when it cannot be planned, ConfigError for a cause that cannot precede it."""
+                    causes: Sequence[CausingAction] = (), max_horizon: int | None = None) -> AffectedAction:
+    """The AffectedAction of action ``index`` of ``agent_id``'s extracted ``actions`` with ``causes`` and a horizon
+    of at most ``max_horizon`` frames (``profiles.action_horizon``), checked: SceneError when it cannot be planned,
+    ConfigError for a cause that cannot precede it."""
     start = int(actions[index].start_frame)
-    horizon = action_horizon(recording, agent_id, actions, index)
+    horizon = action_horizon(recording, agent_id, actions, index, max_horizon)
     track = recording.track(agent_id)
     if horizon < 1 or not track.first_frame < start < track.last_frame:
         raise SceneError(f"action {index} of body {agent_id} (frame {start}, horizon {horizon}) cannot be planned: "
@@ -489,36 +567,33 @@ def affected_action(recording: Recording, agent_id: int, actions: Sequence[Timed
     return AffectedAction(int(agent_id), int(index), actions[index], horizon, tuple(causes))
 
 
-def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, threshold: float = 0.0,
-                   twin: str = "asymmetric", config: WorldConfig | None = None,
-                   timeline: RecordedTimeline | None = None, profile: RewardProfile | None = None,
-                   body_pool: Sequence[int] | None = None, discard_crashed: bool = True,
-                   metrics: RewardProfile | None = None) -> tuple[dict[tuple[int, int], AffectedResult], dict]:
+def _check_config(config) -> None:
+    if not isinstance(config, AnalysisConfig):
+        raise ConfigError(f"config must be an AnalysisConfig, got {type(config).__name__}")
+
+
+def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], config: AnalysisConfig = AnalysisConfig(),
+                   *, timeline: RecordedTimeline | None = None, profile: RewardProfile | None = None,
+                   body_pool: Sequence[int] | None = None) -> tuple[dict[tuple[int, int], AffectedResult], dict]:
     """Learn the profile of every affected action and run the twin test of each of its causes, all in one
-    TwinSweep. Returns ((agent, index) → AffectedResult, timing {"learning", "twin_worlds"} in seconds: the
-    sweep's wall time split by candidate world-steps — world 0's candidates count as learning — plus the observed
-    outcomes, the fits and the scoring).
+    TwinSweep, as ``config`` (an AnalysisConfig) says. Returns ((agent, index) → AffectedResult, timing
+    {"learning", "twin_worlds"} in seconds: the sweep's wall time split by candidate world-steps — world 0's
+    candidates count as learning — plus the observed outcomes, the fits and the scoring).
 
     Args:
-        threshold: λ_a ≥ 0.  twin: one of TWIN_FORMS.  config: WorldConfig.
         timeline: RecordedTimeline for the observed outcomes (built over the actions when not given).
         profile: use this profile instead of learning one (the learnt-profile report is still computed).
         body_pool: bodies the World may contain (default: every track of the recording).
-        discard_crashed: a pair whose C crashed in its counterfactual world never links (``PairResult``).
-        metrics: the reward metrics' constants (``RewardProfile`` without weights; default ``RewardProfile()``).
     """
-    if twin not in TWIN_FORMS:
-        raise ConfigError(f"twin must be one of {TWIN_FORMS}, got {twin!r}")
-    if not (isinstance(threshold, (int, float)) and threshold >= 0):
-        raise ConfigError(f"the link threshold λ_a must be a number >= 0, got {threshold!r}")
-    config = WorldConfig() if config is None else config
+    _check_config(config)
+    twin, threshold, metrics = config.twin, config.threshold, config.metrics
     tic = time.perf_counter()
     if timeline is None:
         timeline = RecordedTimeline(recording, min(a.start_frame for a in affected),
-                                    max(a.end_frame for a in affected), body_pool, config,
+                                    max(a.end_frame for a in affected), body_pool, config.world,
                                     observed_ids=sorted({a.agent_id for a in affected}))
     observed = time.perf_counter()
-    sweep = TwinSweep(recording, affected, twin, config, body_pool, metrics)
+    sweep = TwinSweep(recording, affected, config, body_pool)
     plans = sweep.run()
     swept = time.perf_counter() - observed
     total_steps = sum(steps for _, steps, _ in plans.values())
@@ -543,7 +618,7 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
             f, c = int(best[factual_world]), int(best[counter_world])
             factual, counter = plan.candidates.action(f), plan.candidates.action(c)
             impact = float(action_distance(factual, counter, rate))
-            linked = PairResult.decide(impact, bool(crashed[n]), threshold, discard_crashed)
+            linked = PairResult.decide(impact, bool(crashed[n]), threshold, config.discard_crashed)
             pairs.append(PairResult(
                 cause_id=cause.agent_id, cause_index=cause.index, effect_id=a.agent_id, effect_index=a.index,
                 twin=twin, threshold=float(threshold), impact=impact, linked=linked,
@@ -559,14 +634,14 @@ def run_twin_tests(recording: Recording, affected: Sequence[AffectedAction], *, 
 
 
 def twin_tests(recording: Recording, affected_id: int, actions: Sequence[TimedAction], index: int,
-               causes: Sequence[CausingAction] = (), *, threshold: float = 0.0, twin: str = "asymmetric",
-               config: WorldConfig | None = None, timeline: RecordedTimeline | None = None,
-               profile: RewardProfile | None = None, body_pool: Sequence[int] | None = None,
-               discard_crashed: bool = True, metrics: RewardProfile | None = None) -> AffectedResult:
+               causes: Sequence[CausingAction] = (), config: AnalysisConfig = AnalysisConfig(), *,
+               timeline: RecordedTimeline | None = None, profile: RewardProfile | None = None,
+               body_pool: Sequence[int] | None = None) -> AffectedResult:
     """``run_twin_tests`` of one affected action: action ``index`` of ``affected_id``'s extracted ``actions`` with
-    ``causes`` (arguments as ``run_twin_tests``)."""
-    affected = affected_action(recording, affected_id, actions, index, causes)
-    results, _ = run_twin_tests(recording, [affected], threshold=threshold, twin=twin, config=config,
-                                timeline=timeline, profile=profile, body_pool=body_pool,
-                                discard_crashed=discard_crashed, metrics=metrics)
+    ``causes`` and the horizon cap of ``config`` (arguments as ``run_twin_tests``)."""
+    _check_config(config)
+    affected = affected_action(recording, affected_id, actions, index, causes,
+                               config.horizon_frames(recording.meta.frame_rate))
+    results, _ = run_twin_tests(recording, [affected], config, timeline=timeline, profile=profile,
+                                body_pool=body_pool)
     return results[affected.key]

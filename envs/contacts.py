@@ -28,6 +28,14 @@ Inelastic contact force on body i from body j (perfectly inelastic exchange alon
 
 (the sign of n does not matter; forces of 10⁵ N are normal in counterfactual crashes).
 
+Fault (who drove into whom). With n oriented from i to j (n·(p_j − p_i) ≥ 0), body i is *at fault* for the contact
+iff the two close in on each other, (v_i − v_j)·n > 0, and i's own motion carries it into the contact more than j's
+carries j into it, (v_i + v_j)·n > 0. A rear-end collision is the follower's fault (the leader braking in front of
+it is not at fault), a side-swipe that of the body moving sideways into the other; of two closing bodies exactly one
+is at fault, unless (v_i + v_j)·n = 0 (neither), and bodies that already separate (one passing through the other)
+are neither. ``max_fault_force`` of a World sums only the contacts a body is at fault for (with its drag), so that a
+car rear-ended by a vehicle that does not react is not taken to have crashed.
+
 Distance headway of i to j: Δ = p_j − p_i, s = d_i·Δ (d_i = heading unit vector of i); DH_ij = min(s, 100) if
 s > 0 and |Δ|² < s² + (w_i/2 + w_j/2)² (lateral offset below the half-width sum), else 100; the body's headway is
 min(100, min_j DH_ij). It is centre-to-centre and ignores j's heading.
@@ -253,13 +261,14 @@ def pair_contact_forces(a, o, a_velocity, o_velocity, a_mass, o_mass, dt: float,
         a, o: (px, py, cos θ, sin θ, half length, half width) of A and O, each (P,) (m).
         a_velocity, o_velocity: (v_x, v_y) of A and O, each (P,) (m/s).  a_mass, o_mass: (P,) kg.
         dt: step (s).  exact, model: as ``collision_forces``.
-    Returns (hit, F_x, F_y, τ): hit (P,) bool, whether the boxes overlap; F_x, F_y (N), τ (N·m) of the hit pairs.
+    Returns (hit, F_x, F_y, τ, at_fault): hit (P,) bool, whether the boxes overlap; F_x, F_y (N), τ (N·m) and
+    at_fault (bool: A drove into O, module docstring) of the hit pairs.
     """
     near = _world_bounds_near(*a, *o)           # cheap prefilter: side-by-side cars in adjacent lanes drop out
     hit = np.zeros(len(near), dtype=bool)
     empty = np.zeros(0)
     if not near.any():
-        return hit, empty, empty, empty
+        return hit, empty, empty, empty, np.zeros(0, dtype=bool)
     a_near, o_near = tuple(x[near] for x in a), tuple(x[near] for x in o)
     if model == "penetration":                  # the separating-axis overlaps decide and give the contact axis
         overlaps = axis_overlaps(*a_near, *o_near)
@@ -268,15 +277,24 @@ def pair_contact_forces(a, o, a_velocity, o_velocity, a_mass, o_mass, dt: float,
     else:
         hit[near] = boxes_overlap(*a_near, *o_near)
     if not hit.any():
-        return hit, empty, empty, empty
+        return hit, empty, empty, empty, np.zeros(0, dtype=bool)
     a, o = tuple(x[hit] for x in a), tuple(x[hit] for x in o)
     if model == "penetration":
         qx, qy, nx, ny = penetration_contact(*a, *o, overlaps=tuple(x[touching] for x in overlaps))
     else:
         qx, qy, nx, ny = contact(*a, *o, exact=exact)
-    fx, fy, tau = inelastic_contact_force(nx, ny, qx, qy, a[0], a[1], a_velocity[0][hit], a_velocity[1][hit],
-                                          a_mass[hit], o_velocity[0][hit], o_velocity[1][hit], o_mass[hit], dt)
-    return hit, fx, fy, tau
+    avx, avy, ovx, ovy = a_velocity[0][hit], a_velocity[1][hit], o_velocity[0][hit], o_velocity[1][hit]
+    fx, fy, tau = inelastic_contact_force(nx, ny, qx, qy, a[0], a[1], avx, avy, a_mass[hit], ovx, ovy, o_mass[hit],
+                                          dt)
+    return hit, fx, fy, tau, at_fault(nx, ny, a[0], a[1], avx, avy, o[0], o[1], ovx, ovy)
+
+
+def at_fault(nx, ny, a_px, a_py, a_vx, a_vy, o_px, o_py, o_vx, o_vy) -> np.ndarray:
+    """Whether A is at fault for its contacts with O (module docstring, "Fault"), (P,) bool, for contact directions
+    n of either sign: n is oriented from A to O first."""
+    towards = np.where(nx * (o_px - a_px) + ny * (o_py - a_py) >= 0.0, 1.0, -1.0)
+    closing = towards * (nx * (a_vx - o_vx) + ny * (a_vy - o_vy)) > 0.0
+    return closing & (towards * (nx * (a_vx + o_vx) + ny * (a_vy + o_vy)) > 0.0)
 
 
 def collision_forces(px, py, vx, vy, cos_h, sin_h, half_length, half_width, mass, pairs, dt: float,
@@ -289,20 +307,25 @@ def collision_forces(px, py, vx, vy, cos_h, sin_h, half_length, half_width, mass
             pass test conditions 1 and 2: ``kernels.headways_and_contact_pairs``).
         dt: step (s).  exact: contact geometry of the corner rule (see ``contact``).
         model: "corner" (``contact``, spec §3.4) or "penetration" (``penetration_contact``).
-    Returns (F_x, F_y, τ) each (B, N); pairs that do not overlap contribute nothing.
+    Returns (F_x, F_y, τ, F_fault,x, F_fault,y, τ_fault) each (B, N): the sums over every contact and, for the
+    fault terms, over the contacts the body is at fault for; pairs that do not overlap contribute nothing.
     """
     fx_total = np.zeros_like(px)
     fy_total = np.zeros_like(px)
     tau_total = np.zeros_like(px)
+    fault_x, fault_y, fault_tau = np.zeros_like(px), np.zeros_like(px), np.zeros_like(px)
     b, i, j = pairs
     if len(b) == 0:
-        return fx_total, fy_total, tau_total
+        return fx_total, fy_total, tau_total, fault_x, fault_y, fault_tau
     a = (px[b, i], py[b, i], cos_h[b, i], sin_h[b, i], half_length[i], half_width[i])
     o = (px[b, j], py[b, j], cos_h[b, j], sin_h[b, j], half_length[j], half_width[j])
-    hit, fx, fy, tau = pair_contact_forces(a, o, (vx[b, i], vy[b, i]), (vx[b, j], vy[b, j]), mass[i], mass[j],
-                                           dt, exact, model)
+    hit, fx, fy, tau, fault = pair_contact_forces(a, o, (vx[b, i], vy[b, i]), (vx[b, j], vy[b, j]), mass[i],
+                                                  mass[j], dt, exact, model)
     b, i = b[hit], i[hit]
     np.add.at(fx_total, (b, i), fx)
     np.add.at(fy_total, (b, i), fy)
     np.add.at(tau_total, (b, i), tau)
-    return fx_total, fy_total, tau_total
+    np.add.at(fault_x, (b[fault], i[fault]), fx[fault])
+    np.add.at(fault_y, (b[fault], i[fault]), fy[fault])
+    np.add.at(fault_tau, (b[fault], i[fault]), tau[fault])
+    return fx_total, fy_total, tau_total, fault_x, fault_y, fault_tau

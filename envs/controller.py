@@ -21,6 +21,19 @@ Steering at time t:
 spec §4.5.) The reference adds k_d·(φ(t) − φ(t−dt)) with k_d = 0; SimCARS leaves the zero term out.
 Numerical guard (spec §12.20): at e·g = 0 the reference computes ±∞·0.2 + 0·∞ = NaN. Here a perpendicular target
 (cross ≠ 0) gives full lock ±0.616 rad towards it and a body at rest (e = 0, so cross = e·g = 0) steers 0.
+
+Gap keeping (a body started with ``World.do(..., keep_gap=True)``: the causing car of a counterfactual, which holds
+an earlier *decision* but keeps its *reflexes*). Its speed goal is capped by the safe speed behind every body ahead
+of it (centre distance s = d·Δ in (0, 100] m and lateral offset below the half-width sum, as for the headway):
+
+    g = s − l/2 − l_j/2 (bumper gap),   v_l = max(v_j·d, 0),
+    v_safe = −bτ + sqrt((bτ)² + v_l² + 2b·max(g − s0, 0)),   b = 4.5 m/s², τ = 1 s, s0 = 2.5 m,
+    v_g' = min(v_g, min_j v_safe,j)
+
+Gipps' safe speed (the speed from which a car that reacts after τ and then brakes at b stops s0 behind a leader
+braking at b; SUMO's default Krauss model follows it, with SUMO's default b, τ and s0). Where it binds
+(v_safe < v_g) the speed controller reaches v_safe within one step, as Krauss sets the speed to v_safe (the horizon
+h_v becomes dt), within the torque clamp. A leader braking harder than b can still be run into.
 """
 
 from __future__ import annotations
@@ -34,6 +47,10 @@ SPEED_HORIZON_MIN = 1.0      # s
 STEER_HORIZON_MIN = 5.0      # s
 STEER_GAIN = 0.2             # k_p
 MAX_STEER = 0.616            # rad
+GAP_DECEL = 4.5              # m/s², b of the gap keeping
+GAP_REACTION = 1.0           # s, τ
+GAP_STANDSTILL = 2.5         # m, s0
+GAP_RANGE = 100.0            # m, the largest centre distance s of a body that is kept a gap to
 
 
 def horizon_seconds(goal_frame, frame, frame_ms: float, minimum: float):
@@ -71,3 +88,12 @@ def steering_angle(px, py, vx, vy, lane_goal_frame, frame: int, frame_ms: float,
     gx, gy = target_x - px, target_y - py
     phi = guarded_ratio(ex * gy - ey * gx, ex * gx + ey * gy)
     return np.clip(STEER_GAIN * phi, -MAX_STEER, MAX_STEER), phi
+
+
+def safe_speed(gap, leader_speed, decel=GAP_DECEL, reaction=GAP_REACTION, standstill=GAP_STANDSTILL):
+    """Gipps' safe speed (m/s) of the gap keeping (module docstring) behind a leader at bumper gap ``gap`` (m)
+    driving at ``leader_speed`` (m/s along the follower's heading; negative counts as 0)."""
+    lead = np.maximum(leader_speed, 0.0)
+    room = np.maximum(gap - standstill, 0.0)
+    brake_time = decel * reaction
+    return -brake_time + np.sqrt(brake_time * brake_time + lead * lead + 2.0 * decel * room)

@@ -59,7 +59,9 @@ def environment(px, py, vx, vy, cos_h, sin_h, present, velocity_known, geometry:
         present: (B, N) bool, the body exists at this time.  velocity_known: (B, N) bool, its velocity exists.
         geometry: the bodies' BodyGeometry.  dt: step (s) of the inelastic exchange.
         exact_contact: contact geometry of ``contacts.contact``.  contact_model: ``contacts.CONTACT_MODELS``.
-    Returns (F_x, F_y, τ, DH) each (B, N) (N, N·m, m); absent bodies get 0, 0, 0, 100.
+    Returns (F_x, F_y, τ, DH, F_fault,x, F_fault,y, τ_fault) each (B, N) (N, N·m, m, N, N·m); absent bodies get 0,
+    0, 0, 100, 0, 0, 0. F_fault and τ_fault are the drag plus the contact forces and torques of the contacts the
+    body is at fault for (``contacts`` module docstring, "Fault").
     """
     moving = present & velocity_known
     drag_x, drag_y = drag_force(vx, vy, geometry.drag_area)
@@ -69,9 +71,10 @@ def environment(px, py, vx, vy, cos_h, sin_h, present, velocity_known, geometry:
     headway, *candidates = headways_and_contact_pairs(px, py, cos_h, sin_h, present, moving, geometry.half_length,
                                                       geometry.half_width, geometry.half_width_sum2, geometry.reach2,
                                                       HEADWAY_CAP, BOUNDS_SLACK)
-    cx, cy, tau = collision_forces(px, py, vx, vy, cos_h, sin_h, geometry.half_length, geometry.half_width,
-                                   geometry.mass, candidates, dt, exact_contact, contact_model)
-    return fx + cx, fy + cy, tau, headway
+    cx, cy, tau, fault_x, fault_y, fault_tau = collision_forces(px, py, vx, vy, cos_h, sin_h, geometry.half_length,
+                                                                geometry.half_width, geometry.mass, candidates, dt,
+                                                                exact_contact, contact_model)
+    return fx + cx, fy + cy, tau, headway, fx + fault_x, fy + fault_y, fault_tau
 
 
 def entry_forces(px, py, vx, vy, cos_h, sin_h, present, velocity_known, worlds, bodies, geometry: BodyGeometry,
@@ -82,9 +85,10 @@ def entry_forces(px, py, vx, vy, cos_h, sin_h, present, velocity_known, worlds, 
 
     Args as ``environment``, plus worlds, bodies: (M,) int index arrays of distinct entries; replayed: the
     replayed bodies at this frame (``replayed.ReplayedFrame``).
-    Returns (F_x, F_y, τ) each (M,). Without replayed bodies they equal ``environment``'s values at the entries;
-    with them, those of a World holding the replayed bodies in its state (up to the order of summation when three
-    or more bodies touch one).
+    Returns (F_x, F_y, τ, F_fault,x, F_fault,y, τ_fault) each (M,). Without replayed bodies they equal
+    ``environment``'s
+    values at the entries; with them, those of a World holding the replayed bodies in its state (up to the order of
+    summation when three or more bodies touch one).
     """
     moving = present & velocity_known
     mine = moving[worlds, bodies]
@@ -102,15 +106,20 @@ def entry_forces(px, py, vx, vy, cos_h, sin_h, present, velocity_known, worlds, 
         if len(group[0]):
             groups.append(group)
     cx, cy, tau = np.zeros(len(worlds)), np.zeros(len(worlds)), np.zeros(len(worlds))
+    fault_x, fault_y, fault_tau = np.zeros(len(worlds)), np.zeros(len(worlds)), np.zeros(len(worlds))
     if groups:
         columns = [np.concatenate(parts) for parts in zip(*groups)] if len(groups) > 1 else groups[0]
         m, a, o = columns[0], columns[1:10], columns[10:19]
-        hit, fx, fy, torque = pair_contact_forces(a[:6], o[:6], a[6:8], o[6:8], a[8], o[8], dt, exact_contact,
-                                                  contact_model)
+        hit, fx, fy, torque, fault = pair_contact_forces(a[:6], o[:6], a[6:8], o[6:8], a[8], o[8], dt,
+                                                         exact_contact, contact_model)
         np.add.at(cx, m[hit], fx)
         np.add.at(cy, m[hit], fy)
         np.add.at(tau, m[hit], torque)
-    return np.where(mine, drag_x, 0.0) + cx, np.where(mine, drag_y, 0.0) + cy, tau
+        np.add.at(fault_x, m[hit][fault], fx[fault])
+        np.add.at(fault_y, m[hit][fault], fy[fault])
+        np.add.at(fault_tau, m[hit][fault], torque[fault])
+    drag_x, drag_y = np.where(mine, drag_x, 0.0), np.where(mine, drag_y, 0.0)
+    return drag_x + cx, drag_y + cy, tau, drag_x + fault_x, drag_y + fault_y, fault_tau
 
 
 #: Slack (m) of the replayed bodies' sweep, so that rounding never drops a pair the exact test would keep.

@@ -14,6 +14,13 @@ and becomes a speed goal (start, u at that sample, goal time = the previous samp
 also becomes a goal. After the loop the open segment ends at the track's last frame with the last sampled speed, and
 if the first goal starts after t_s + 2 frames, an initial "keep the current speed" goal is prepended.
 
+Onset refinement (``refine_starts``, a deviation from the reference): the sampling places a manoeuvre's start on
+a sample of the vehicle's own grid (R = 0.48 s), up to R away from the frame where its speed actually started to
+change — so a follower reacting half a second after its leader can be given the earlier start, and a cause would
+seem to follow its effect. Each manoeuvre start after the first action is moved, within R of its sample, to the
+breakpoint of the continuous two-piece linear fit of u over the 4R frames around it (the frame where the speed's
+trend changes, found to the recording's resolution); starts stay in order and before their goal frames.
+
 §7.2 lane goals. Sample the lanes containing the box centre every R from t_s; compare with the previous lanes:
 *same*, *continuation* (the previous lane is a predecessor of the new one — entering a successor lanelet),
 *left move* (the new lane's right neighbour is the previous lane), *right move* (the mirror). A change is
@@ -70,6 +77,8 @@ class ExtractionParams:
         min_accel: minimum |acceleration| a_min that counts as a manoeuvre (m/s²).
         min_speed_change: minimum speed change Δv_min of a speed goal (m/s).
         lane_min_duration_s: dwell L_min in a new lane before a lane change counts (s); a whole number of frames.
+        refine_starts: refine each manoeuvre start to the frame where the speed's trend changes (module docstring,
+            "Onset refinement"); False gives the reference's sample-grid starts.
     """
 
     interval_s: float = 0.48
@@ -77,8 +86,11 @@ class ExtractionParams:
     min_accel: float = 0.1
     min_speed_change: float = 1.0
     lane_min_duration_s: float = 0.48
+    refine_starts: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.refine_starts, bool):
+            raise ConfigError(f"ExtractionParams.refine_starts must be True or False, got {self.refine_starts!r}")
         for name in ("interval_s", "min_duration_s", "min_accel", "min_speed_change", "lane_min_duration_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
@@ -232,7 +244,37 @@ def _speed_goals(u: np.ndarray, first: int, last: int, params: ExtractionParams,
         if math.isnan(held):
             raise SceneError(f"track {track_id}: no recorded speed at frame {goals[0][0]} for its initial action")
         goals.insert(0, (initial, held, goals[0][0]))
-    return goals
+    return _refined_starts(goals, u, first, last, step) if params.refine_starts else goals
+
+
+def _refined_starts(goals: list[tuple[int, float, int]], u: np.ndarray, first: int, last: int,
+                    step: int) -> list[tuple[int, float, int]]:
+    """The goals with every start after the first moved to its onset (module docstring, "Onset refinement")."""
+    refined = list(goals)
+    for i in range(1, len(refined)):
+        start, value, goal_frame = refined[i]
+        low = max(refined[i - 1][0] + 1, start - step, first + START_OFFSET_FRAMES)
+        high = min(start + step, goal_frame - 1, last - 1, refined[i + 1][0] - 1 if i + 1 < len(refined) else last)
+        frames = np.arange(max(first + 1, start - 2 * step), min(last, start + 2 * step) + 1)
+        speeds = u[frames - first]
+        known = np.isfinite(speeds)
+        frames, speeds = frames[known], speeds[known]
+        if high > low and len(frames) >= 4:
+            refined[i] = (_trend_break(frames, speeds, low, high), value, goal_frame)
+    return refined
+
+
+def _trend_break(frames: np.ndarray, speeds: np.ndarray, low: int, high: int) -> int:
+    """The frame b in low..high whose continuous two-piece linear fit u ≈ c + α·min(f − b, 0) + β·max(f − b, 0)
+    of ``speeds`` at ``frames`` has the least squared error (the first such b)."""
+    best, best_error = low, math.inf
+    for b in range(low, high + 1):
+        design = np.column_stack([np.ones(len(frames)), np.minimum(frames - b, 0), np.maximum(frames - b, 0)])
+        coefficients, *_ = np.linalg.lstsq(design, speeds, rcond=None)
+        error = float(np.sum((design @ coefficients - speeds) ** 2))
+        if error < best_error - 1e-12:
+            best, best_error = b, error
+    return int(best)
 
 
 # ------------------------------------------------------------------------------------------------ §7.2

@@ -384,3 +384,56 @@ def nearest_neighbours(px, py, present, columns, range2, take):
             nearest[a, k], seen[a, k] = best, True
             key[best] = np.inf
     return nearest, seen
+
+
+@_jit
+def _safe_speed(gap, leader_speed, decel, reaction, standstill):
+    """``controller.safe_speed`` of one leader (m/s)."""
+    lead = leader_speed if leader_speed > 0.0 else 0.0
+    room = gap - standstill
+    if not room > 0.0:
+        room = 0.0
+    brake_time = decel * reaction
+    return -brake_time + np.sqrt(brake_time * brake_time + lead * lead + 2.0 * decel * room)
+
+
+@_jit
+def gap_speed_limits(worlds, bodies, px, py, cos_h, sin_h, vx, vy, present, half_length, half_width, r_px, r_py,
+                     r_vx, r_vy, r_half_length, r_half_width, reach, decel, reaction, standstill):
+    """The gap keeping's speed limit min_j v_safe,j (m/s; +inf with no body ahead) of the entries
+    (worlds[m], bodies[m]) behind the present bodies of their world and the replayed ones (``controller`` module
+    docstring, "Gap keeping"): (M,).
+
+    Args:
+        worlds, bodies: (M,) int64 entry indices.
+        px, py, cos_h, sin_h, vx, vy: (B, N) positions (m), heading cos/sin, velocities (m/s).
+        present: (B, N) bool.  half_length, half_width: (N,) m.
+        r_px, r_py, r_vx, r_vy, r_half_length, r_half_width: (K,) the replayed bodies present at the frame.
+        reach: the largest centre distance s (m) of a body kept a gap to.  decel, reaction, standstill: b (m/s²),
+            τ (s), s0 (m).
+    """
+    limit = np.full(len(worlds), np.inf)
+    for m in range(len(worlds)):
+        b, i = worlds[m], bodies[m]
+        x, y, c, s, hl, hw = px[b, i], py[b, i], cos_h[b, i], sin_h[b, i], half_length[i], half_width[i]
+        best = np.inf
+        for j in range(px.shape[1]):
+            if j == i or not present[b, j]:
+                continue
+            dx, dy = px[b, j] - x, py[b, j] - y
+            along = c * dx + s * dy
+            width = hw + half_width[j]
+            if along > 0.0 and along <= reach and dx * dx + dy * dy < along * along + width * width:
+                speed = _safe_speed(along - hl - half_length[j], vx[b, j] * c + vy[b, j] * s, decel, reaction,
+                                    standstill)
+                best = _minimum(speed, best)
+        for k in range(len(r_px)):
+            dx, dy = r_px[k] - x, r_py[k] - y
+            along = c * dx + s * dy
+            width = hw + r_half_width[k]
+            if along > 0.0 and along <= reach and dx * dx + dy * dy < along * along + width * width:
+                speed = _safe_speed(along - hl - r_half_length[k], r_vx[k] * c + r_vy[k] * s, decel, reaction,
+                                    standstill)
+                best = _minimum(speed, best)
+        limit[m] = best
+    return limit

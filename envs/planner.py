@@ -16,7 +16,8 @@ speed fs (m/s), distance headway dh (m) and max environment force mef (N):
     r1 = min(dh / (n · fs), 1)                headway, n = 2 s ("two-second rule"); fs = 0 gives 1
     r2 = e^(0.05 (fs − v_lim))                fast, v_lim = 31.3 m/s
     r3 = e^(−0.05 fs)                         slow
-    r4 = 1 if mef ≤ F_lim else 0              collision-free, F_lim = 1000 N
+    r4 = 1 if mef ≤ F_lim else 0              collision-free, F_lim = 1000 N (mef: max |F_env| or, with
+                                              ``at_fault_collisions``, max |F_fault|: only collisions it drove into)
     R  = w · (r0, r1, r2, r3, r4) + bias
 
 r0 of the reference (spec §5.3) uses the *signed* lt: a right change raises it (0.73), a left change lowers it
@@ -55,6 +56,8 @@ class RewardProfile:
         bias: constant term.
         speed_limit: v_lim of r2 (m/s).  force_limit: F_lim of r4 (N).  headway_time: n of r1 (s).
         signed_lane_change: r0 from the signed lane transitions, as the reference (module docstring).
+        at_fault_collisions: r4 counts only the collisions the body is at fault for (``Outcome.max_fault_force``;
+            module docstring) instead of every collision (the reference).
     """
 
     weights: np.ndarray = field(default_factory=lambda: np.zeros(5))
@@ -63,6 +66,7 @@ class RewardProfile:
     force_limit: float = 1000.0
     headway_time: float = 2.0
     signed_lane_change: bool = False
+    at_fault_collisions: bool = False
 
     def __post_init__(self) -> None:
         weights = np.array(self.weights, dtype=np.float64).reshape(-1)
@@ -86,7 +90,10 @@ def reward_features(outcome: Outcome, profile: RewardProfile = RewardProfile()) 
         r1 = np.minimum(np.asarray(outcome.dist_headway) / (profile.headway_time * fs), 1.0)
         r2 = np.exp(0.05 * (fs - profile.speed_limit))
         r3 = np.exp(-0.05 * fs)
-    r4 = (np.asarray(outcome.max_env_force) <= profile.force_limit).astype(np.float64)
+    if profile.at_fault_collisions and outcome.max_fault_force is None:
+        raise ConfigError("the at-fault collision metric needs outcomes with max_fault_force (World outcomes)")
+    force = outcome.max_fault_force if profile.at_fault_collisions else outcome.max_env_force
+    r4 = (np.asarray(force) <= profile.force_limit).astype(np.float64)
     return np.stack([r0, r1, r2, r3, r4], axis=-1)
 
 
@@ -185,12 +192,13 @@ def planning_candidates(world, body_id: int, frame: int) -> Candidates:
 
 
 def simulate_candidates(world, body_id: int, frame: int, horizon: int, candidates: Candidates | None = None,
-                        profile: RewardProfile | None = None) -> Plan:
+                        profile: RewardProfile | None = None, right_of_way: bool = False) -> Plan:
     """Simulate every candidate of body ``body_id`` from ``frame`` for ``horizon`` frames in every world of
     ``world`` (B worlds, already at ``frame``), in one batched rollout of B·K worlds; score them when a profile
     is given (the first strict argmax per world). The input world is not changed.
 
-    ``candidates`` default to the grid over the body's lane options at ``frame`` (in world 0).
+    ``candidates`` default to the grid over the body's lane options at ``frame`` (in world 0); ``right_of_way``:
+    the candidates feel only the contacts the body is at fault for (``World.do``).
     """
     if world.frame != frame:
         raise ConfigError(f"the world is at frame {world.frame}, not at the planning frame {frame}")
@@ -200,12 +208,13 @@ def simulate_candidates(world, body_id: int, frame: int, horizon: int, candidate
         candidates = planning_candidates(world, body_id, frame)
     worlds = world.batch_size
     trial = world.clone(len(candidates))
-    trial.do(body_id, candidates.tiled(worlds), frame)
+    trial.do(body_id, candidates.tiled(worlds), frame, right_of_way=right_of_way)
     outcome = trial.rollout(horizon, [body_id])
     shaped = Outcome(*(np.asarray(getattr(outcome, name)).reshape(worlds, len(candidates))
                        for name in ("lane_transitions", "final_speed", "dist_headway", "max_env_force",
                                     "action_done", "present")),
-                     body_ids=outcome.body_ids, frame=outcome.frame)
+                     body_ids=outcome.body_ids, frame=outcome.frame,
+                     max_fault_force=np.asarray(outcome.max_fault_force).reshape(worlds, len(candidates)))
     features = reward_features(shaped, profile or RewardProfile())
     if profile is None:
         return Plan(candidates, shaped, features, None, None)

@@ -96,9 +96,13 @@ class RecordedStates:
 
 
 def recorded_states(recording: Recording, tracks: Sequence[Track], first_frame: int, last_frame: int,
-                    unwrap_heading: bool = True) -> RecordedStates:
+                    unwrap_heading: bool = True, continue_logs: bool = False) -> RecordedStates:
     """RecordedStates of ``tracks`` (in order) over frames first_frame..last_frame; derivations use each track's
-    whole life (so v at the window's first frame exists when the track started earlier)."""
+    whole life (so v at the window's first frame exists when the track started earlier).
+
+    ``continue_logs``: after its last recorded frame a track drives on at its last recorded velocity and heading
+    (yaw rate and accelerations 0) to the window's end, present with a known velocity but no recorded acceleration
+    (no simulation can start there): a vehicle that leaves the camera's field of view is still on the road."""
     dt = 1.0 / recording.meta.frame_rate
     count = last_frame - first_frame + 1
     values = np.zeros((len(RECORDED_FIELDS), count, len(tracks)))
@@ -108,6 +112,10 @@ def recorded_states(recording: Recording, tracks: Sequence[Track], first_frame: 
     for n, track in enumerate(tracks):
         lo = max(first_frame, track.first_frame)
         hi = min(last_frame, track.last_frame)
+        if continue_logs and track.last_frame < first_frame <= last_frame and len(track.frames) > 1:
+            _continue_from_before(values[:, :, n], track, recording, first_frame, unwrap_heading, dt)
+            present[:, n] = velocity_valid[:, n] = True
+            continue
         if hi < lo:
             continue
         heading = track.heading if unwrap_heading else raw_heading(track, recording.meta.dataset)
@@ -120,9 +128,67 @@ def recorded_states(recording: Recording, tracks: Sequence[Track], first_frame: 
         present[dst, n] = True
         velocity_valid[dst, n] = derived["velocity_valid"][src]
         accel_valid[dst, n] = derived["accel_valid"][src]
+        if continue_logs and hi < last_frame and len(track.frames) > 1:
+            _continue_track(values[:, hi - first_frame:, n], dt)
+            present[hi - first_frame:, n] = velocity_valid[hi - first_frame:, n] = True
     for array in (values, present, velocity_valid, accel_valid):
         array.setflags(write=False)
     return RecordedStates(first_frame, values, present, velocity_valid, accel_valid)
+
+
+#: How far (m) beyond the road map's bounds a continued vehicle still counts (``tracks_in_window``): the headway's
+#: range, so that it is kept as long as a vehicle on the map could see it ahead.
+CONTINUED_REACH = 100.0
+
+
+def tracks_in_window(recording: Recording, first_frame: int, last_frame: int,
+                     continue_logs: bool = False) -> list[Track]:
+    """The tracks recorded in frames first_frame..last_frame (recording order) — and, with ``continue_logs``, those
+    whose log ended before ``first_frame`` but whose continuation (``recorded_states``) is still within
+    CONTINUED_REACH m of the road map's bounds at ``first_frame``, so that a window starting later holds the same
+    continued vehicles as one that started earlier and kept them."""
+    tracks = [t for t in recording.tracks.values() if t.first_frame <= last_frame and t.last_frame >= first_frame]
+    if not continue_logs or not len(recording.road_map):
+        return tracks
+    x_lo, y_lo, x_hi, y_hi = recording.road_map.bounds()
+    dt = 1.0 / recording.meta.frame_rate
+    ended = []
+    for t in recording.tracks.values():
+        if t.last_frame < first_frame and len(t.frames) > 1:
+            velocity = (t.position[-1] - t.position[-2]) / dt
+            x, y = t.position[-1] + velocity * (first_frame - t.last_frame) * dt
+            if x_lo - CONTINUED_REACH <= x <= x_hi + CONTINUED_REACH and \
+                    y_lo - CONTINUED_REACH <= y <= y_hi + CONTINUED_REACH:
+                ended.append(t.id)
+    keep = {t.id for t in tracks} | set(ended)
+    return [t for t in recording.tracks.values() if t.id in keep]
+
+
+def _continue_from_before(values: np.ndarray, track: Track, recording: Recording, first_frame: int,
+                          unwrap_heading: bool, dt: float) -> None:
+    """A track whose log ended before the window: its continuation over the whole window, in place ((9, T))."""
+    heading = track.heading if unwrap_heading else raw_heading(track, recording.meta.dataset)
+    derived = derive_track(track.position, heading, dt)
+    last = {"px": track.position[-1, 0], "py": track.position[-1, 1], "heading": heading[-1], "vx": derived["vx"][-1],
+            "vy": derived["vy"][-1]}
+    steps = (first_frame - track.last_frame + np.arange(values.shape[1])) * dt
+    for k, name in enumerate(RECORDED_FIELDS):
+        if name in ("px", "py"):
+            values[k] = last[name] + last["v" + name[1]] * steps
+        else:
+            values[k] = last.get(name, 0.0)
+
+
+def _continue_track(values: np.ndarray, dt: float) -> None:
+    """Extend one track's (9, T') values from its last recorded frame (column 0) at constant velocity, in place."""
+    steps = np.arange(1, values.shape[1]) * dt
+    for k, name in enumerate(RECORDED_FIELDS):
+        if name in ("px", "py"):
+            values[k, 1:] = values[k, 0] + values[RECORDED_FIELDS.index("v" + name[1]), 0] * steps
+        elif name in ("heading", "vx", "vy"):
+            values[k, 1:] = values[k, 0]
+        else:
+            values[k, 1:] = 0.0
 
 
 def recorded_environment(states: RecordedStates, geometry, trig, exact_contact: bool = True, dt: float = 0.04):
@@ -134,6 +200,6 @@ def recorded_environment(states: RecordedStates, geometry, trig, exact_contact: 
 
     px, py, heading, vx, vy = (states.field(name) for name in ("px", "py", "heading", "vx", "vy"))
     cos_h, sin_h = trig.cos_sin(heading)
-    fx, fy, tau, headway = environment(px, py, vx, vy, cos_h, sin_h, states.present, states.velocity_valid,
-                                       geometry, dt, exact_contact)
+    fx, fy, tau, headway, *_ = environment(px, py, vx, vy, cos_h, sin_h, states.present, states.velocity_valid,
+                                           geometry, dt, exact_contact)
     return fx, fy, tau, headway, vx * cos_h + vy * sin_h

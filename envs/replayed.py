@@ -58,9 +58,10 @@ class ReplayedBodies:
 
     @classmethod
     def of(cls, recording: Recording, tracks: Sequence[Track], first_frame: int, last_frame: int,
-           unwrap_heading: bool, trig: Trig) -> ReplayedBodies:
-        """The replayed ``tracks`` over frames first_frame..last_frame (heading as the World's recorded bodies)."""
-        recorded = recorded_states(recording, tracks, first_frame, last_frame, unwrap_heading)
+           unwrap_heading: bool, trig: Trig, continue_logs: bool = False) -> ReplayedBodies:
+        """The replayed ``tracks`` over frames first_frame..last_frame (heading and log continuation as the World's
+        recorded bodies, ``recorded.recorded_states``)."""
+        recorded = recorded_states(recording, tracks, first_frame, last_frame, unwrap_heading, continue_logs)
         params = body_params(tracks, recording.meta.dataset)
         cos_h, sin_h = trig.cos_sin(recorded.field("heading"))
         half_length, half_width = 0.5 * params.length, 0.5 * params.width

@@ -141,7 +141,11 @@ _NODES = (
     _N("present", "Entity", "recorded at t, or simulated", "1", False, ("present",)),
     _N("F_drag", "Entity", "F_drag = −(v/|v|)·½·1.2578·|v|²·A_d", "N"),
     _N("F_env", "Entity", "F_env = F_drag + Σ_j F_coll,ij", "N", False, ("env_fx", "env_fy")),
-    _N("τ_env", "Entity", "τ_env = Σ_j τ_coll,ij", "N·m", False, ("env_torque",)),
+    _N("τ_env", "Entity", "τ_env = Σ_j τ_coll,ij (only the at-fault links with the right of way)", "N·m", False,
+       ("env_torque",)),
+    _N("F_fault", "Entity", "F_fault = F_drag + Σ_j fault_ij·F_coll,ij", "N", False, ("fault_force",)),
+    _N("right_of_way", "Entity", "F_env = F_fault, τ_env = Σ_j fault_ij·τ_coll,ij (do(..., right_of_way))", "1",
+       True, ("right_of_way",)),
     _N("DH", "Entity", "DH = min(100, min_j DH_ij)", "m", False, ("headway",)),
     # Link
     _N("p_j, v_j, θ_j", "Link", "the other body's state (recorded or simulated)", "m, m/s, rad", True),
@@ -149,23 +153,29 @@ _NODES = (
     _N("q_ij, n_ij", "Link", "contact point and direction (corner rule or least penetration)", "m, 1"),
     _N("F_coll,ij", "Link", "F = n·m_i·(v_c − n·v_i)/dt, v_c = (m_i n·v_i + m_j n·v_j)/(m_i + m_j)", "N"),
     _N("τ_coll,ij", "Link", "τ = cross(q − p_i, F_coll,ij)", "N·m"),
+    _N("fault_ij", "Link", "i closes on j and (v_i + v_j)·n_ij > 0 (i drives into j)", "1"),
     _N("DH_ij", "Link", "s = d·(p_j − p_i); s if s > 0 and lateral offset < (w_i + w_j)/2, else 100", "m"),
     # Controller
     _N("T_min", "Controller", "lower torque clamp (−3260 N·m; reference causing car −163)", "N·m", True,
        ("min_torque",)),
-    _N("T", "Controller", "T = clamp((m·(v_g − u)/max(t_vg − t, 1 s) − d·F_env)·r_w, T_min, 3260)", "N·m", False,
-       ("torque",)),
+    _N("keeps_gap", "Controller", "the causing car keeps a safe gap (do(..., causing=True))", "1", True,
+       ("keeps_gap",)),
+    _N("v_safe", "Controller", "v_safe = min_j (−bτ + sqrt((bτ)² + v_j² + 2b(g_ij − s0))) for j ahead", "m/s"),
+    _N("T", "Controller", "T = clamp((m·(v_g' − u)/max(t_vg − t, 1 s) − d·F_env)·r_w, T_min, 3260), "
+       "v_g' = min(v_g, v_safe) when keeping a gap", "N·m", False, ("torque",)),
     _N("P*", "Controller", "P* = lane(L_g).map_point(p + v·max(t_Lg − t, 5 s))", "m"),
     _N("φ", "Controller", "φ = cross(e, g)/(e·g), e = v·h_δ, g = P* − p", "1", False, ("steer_term",)),
     _N("δ", "Controller", "δ = clamp(0.2·φ, ±0.616)", "rad", False, ("steer",)),
     # Planner
-    _N("action", "Planner", "(v_g, t_vg, L_g, t_Lg): the candidate or intervened action, do(action)", "m/s, frame",
-       True, ("speed_goal", "speed_goal_frame", "lane_goal", "lane_goal_frame")),
+    _N("action", "Planner", "(v_g, t_vg, L_g, t_Lg): the candidate or intervened action, do(action), and its "
+       "scheduled successors", "m/s, frame", True,
+       ("speed_goal", "speed_goal_frame", "lane_goal", "lane_goal_frame", "schedule")),
     _N("lanes", "Planner", "lanes containing the centre p", "lane ids", False, ("lanes",)),
     _N("LT", "Planner", "+1 new lane left of an old one, −1 right, 0 neither/both", "1", False,
        ("last_transition",)),
     _N("lane_transitions", "Planner", "Σ LT(t) over [t0, t]", "1", False, ("lane_transitions", "outcome_start")),
     _N("max_env_force", "Planner", "max |F_env(t)| over (t0, t]", "N", False, ("max_env_force",)),
+    _N("max_fault_force", "Planner", "max |F_fault(t)| over (t0, t]", "N", False, ("max_fault_force",)),
     _N("reward", "Planner", "R = w·(σ(−lt), min(dh/2fs, 1), e^{0.05(fs−31.3)}, e^{−0.05 fs}, [mef ≤ 1000], 1)",
        "1"),
 )
@@ -186,6 +196,9 @@ _EDGES = (
     # entity and links
     _E("t0", "present"), _E("v", "F_drag"), _E("F_drag", "F_env"), _E("F_coll,ij", "F_env"),
     _E("τ_coll,ij", "τ_env"), _E("DH_ij", "DH"),
+    _E("F_drag", "F_fault"), _E("F_coll,ij", "F_fault"), _E("fault_ij", "F_fault"), _E("fault_ij", "τ_env"),
+    _E("right_of_way", "F_env"), _E("right_of_way", "τ_env"), _E("F_fault", "F_env"),
+    _E("q_ij, n_ij", "fault_ij"), _E("v", "fault_ij"), _E("p_j, v_j, θ_j", "fault_ij"),
     _E("p", "collides_ij"), _E("d", "collides_ij"), _E("l, w", "collides_ij"), _E("present", "collides_ij"),
     _E("p_j, v_j, θ_j", "collides_ij"),
     _E("collides_ij", "q_ij, n_ij"), _E("p", "q_ij, n_ij"), _E("d", "q_ij, n_ij"),
@@ -195,12 +208,16 @@ _EDGES = (
     _E("p", "DH_ij"), _E("d", "DH_ij"), _E("p_j, v_j, θ_j", "DH_ij"), _E("present", "DH_ij"),
     # controller
     _E("action", "T"), _E("u", "T"), _E("F_env", "T"), _E("d", "T"), _E("m", "T"), _E("T_min", "T"),
+    _E("keeps_gap", "T"), _E("v_safe", "T"), _E("p", "v_safe"), _E("d", "v_safe"), _E("p_j, v_j, θ_j", "v_safe"),
+    _E("l, w", "v_safe"),
     _E("action", "P*"), _E("p", "P*"), _E("v", "P*"),
     _E("P*", "φ"), _E("p", "φ"), _E("v", "φ"), _E("φ", "δ"),
     # planner outcome
     _E("p", "lanes"), _E("present", "lanes"), _E("lanes", "LT"), _E("lanes", "LT", 1),
     _E("LT", "lane_transitions"), _E("lane_transitions", "lane_transitions", 1), _E("t0", "lane_transitions"),
     _E("F_env", "max_env_force"), _E("max_env_force", "max_env_force", 1), _E("t0", "max_env_force"),
+    _E("F_fault", "max_fault_force"), _E("max_fault_force", "max_fault_force", 1), _E("t0", "max_fault_force"),
+    _E("max_fault_force", "reward"),
     _E("lane_transitions", "reward"), _E("u", "reward"), _E("DH", "reward"), _E("max_env_force", "reward"),
 )
 

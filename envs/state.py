@@ -45,6 +45,8 @@ REAL_FIELDS = (
     "lane_goal_frame",       # t_Lg as a frame index (may be fractional)
     "min_torque",            # lower torque clamp of the body's controller (N·m)
     "max_env_force",         # running max |F_env| over (outcome start, frame] (N)
+    "fault_force",           # |F_fault|: drag + the contact forces the body is at fault for, current frame (N)
+    "max_fault_force",       # running max |F_fault| over (outcome start, frame] (N)
 )
 #: Integer fields (first axis of ``WorldState.ints``).
 INT_FIELDS = (
@@ -55,6 +57,9 @@ INT_FIELDS = (
     "lane_transitions",      # Σ LT over [outcome start, frame]
     "last_transition",       # LT at the current frame
     "present",               # 1 if the body exists at the current frame
+    "keeps_gap",             # 1 if the body's controller keeps a safe gap to the bodies ahead (``controller``)
+    "right_of_way",          # 1 if only the contacts the body is at fault for act on it (``World.do``)
+    "schedule",              # index of the body's schedule of later actions in its World (``World.do``); −1 none
 )
 REAL = {name: k for k, name in enumerate(REAL_FIELDS)}
 INT = {name: k for k, name in enumerate(INT_FIELDS)}
@@ -130,6 +135,8 @@ class Outcome:
         final_speed: longitudinal speed u at the current frame (m/s; NaN when absent).
         dist_headway: distance headway at the current frame (m, ≤ 100).
         max_env_force: max |F_env(t)| over t in (t0, frame] (N).
+        max_fault_force: max |F_fault(t)| over t in (t0, frame] (N): F_env counting only the contacts the body is
+            at fault for (``contacts`` module docstring, "Fault"); None where an outcome does not carry it.
         action_done: |u − v_g| ≤ 1 m/s and the goal lane contains the centre (no lane goal: lane part true).
         present: whether the body exists at the current frame.
         body_ids: (N,) or (K,) track ids of the columns.
@@ -144,3 +151,4 @@ class Outcome:
     present: np.ndarray
     body_ids: np.ndarray
     frame: int
+    max_fault_force: np.ndarray | None = None

@@ -15,7 +15,8 @@ One step from frame t to t + 1 (dt = 1/frame rate, 0.04 s):
 2. recorded bodies: the state at t + 1 is their log (absent outside it);
 3. at t + 1: environment force, torque and headway of every body (drag; collisions among all present bodies,
    recorded or controlled, act on the controlled ones — ``environment``); lanes containing each centre;
-   accumulate signed lane transitions (t ≥ t0) and max |F_env| (t > t0).
+   accumulate signed lane transitions (t ≥ t0), max |F_env| and max |F_fault| (the environment force counting only
+   the contacts the body is at fault for, ``contacts`` "Fault") (t > t0).
 
 Fidelity switches (``WorldConfig``; DESIGN.md "Fidelity"): the defaults fix the reference's defects of spec §12 —
 heading unwrapped before differencing (§12.1), the causing car brakes with −3260 N·m (§12.2), lane successors
@@ -35,10 +36,11 @@ from simcars.replay import ConfigError, Recording, SceneError
 
 from . import kernels
 from .contacts import CONTACT_MODELS
-from .controller import MAX_STEER, MAX_TORQUE, SPEED_HORIZON_MIN, STEER_GAIN, STEER_HORIZON_MIN
+from .controller import (GAP_DECEL, GAP_RANGE, GAP_REACTION, GAP_STANDSTILL, MAX_STEER, MAX_TORQUE, SPEED_HORIZON_MIN,
+                         STEER_GAIN, STEER_HORIZON_MIN)
 from .environment import BodyGeometry, entry_forces, entry_headways, environment
 from .lanes import LaneIndex
-from .recorded import RECORDED_FIELDS, RecordedStates, recorded_states
+from .recorded import RECORDED_FIELDS, RecordedStates, recorded_states, tracks_in_window
 from .replayed import ReplayedBodies
 from .state import INT, REAL, REAL_FIELDS, Action, BodyMode, Outcome, WorldState
 from .trig import Trig
@@ -59,10 +61,12 @@ _FX, _FY, _TAU, _DH = (REAL[k] for k in ("env_fx", "env_fy", "env_torque", "head
 _AX, _AY, _AL = REAL["ax"], REAL["ay"], REAL["yaw_accel"]
 _TQ, _ST, _PHI = REAL["torque"], REAL["steer"], REAL["steer_term"]
 _VG, _TMIN, _MAXEF = REAL["speed_goal"], REAL["min_torque"], REAL["max_env_force"]
+_FF, _MAXFF = REAL["fault_force"], REAL["max_fault_force"]
 _FVG, _FLG = REAL["speed_goal_frame"], REAL["lane_goal_frame"]
 _MODE, _START, _LG = INT["mode"], INT["sim_start"], INT["lane_goal"]
 _OSTART, _CUMLT, _LASTLT, _PRESENT = (INT[k] for k in ("outcome_start", "lane_transitions", "last_transition",
                                                         "present"))
+_KG, _ROW, _SCHED = INT["keeps_gap"], INT["right_of_way"], INT["schedule"]
 #: BodyMode values as plain ints for array comparisons (comparing with the IntEnum member is several times slower).
 _CONTROLLED, _REMOVED = int(BodyMode.CONTROLLED), int(BodyMode.REMOVED)
 #: Blocks of consecutive state fields a recorded body takes from its log (kinematics, accelerations) or sets to NaN
@@ -82,6 +86,14 @@ class WorldConfig:
         min_torque, max_torque: torque clamp of a controlled body (N·m): ∓3260.
         causing_min_torque: lower clamp for a body started with ``do(..., causing=True)`` (N·m); the reference's
             −163 (spec §12.2) or, by default, the same −3260 as everyone.
+        causing_keeps_gap: a body started with ``do(..., causing=True)`` keeps a safe gap to the bodies ahead
+            (``controller`` module docstring, "Gap keeping"): the counterfactual holds the causing car's earlier
+            decision, not a blindness to the car in front of it. The reference's causing car keeps its action
+            whatever is ahead (False).
+        continue_logs: a recorded body drives on at its last recorded velocity after its log ends
+            (``recorded.recorded_states``) instead of vanishing: it has left the camera's field of view, not the
+            road. Off by default (an environment's vehicles leave with their logs); the causal analysis turns it
+            on.
         follow_successors: the lane controller follows lane successors (curved lanelet roads; spec §12.3).
         contact_model: "penetration" (default) — contact direction along the axis of least penetration
             (``contacts.penetration_contact``) — or "corner", the contact rule of spec §3.4. With the corner rule
@@ -101,6 +113,8 @@ class WorldConfig:
     min_torque: float = -MAX_TORQUE
     max_torque: float = MAX_TORQUE
     causing_min_torque: float = -MAX_TORQUE
+    causing_keeps_gap: bool = True
+    continue_logs: bool = False
     follow_successors: bool = True
     exact_contact: bool = True
     contact_model: str = "penetration"
@@ -119,14 +133,19 @@ class WorldConfig:
             raise ConfigError(f"WorldConfig torque clamps must satisfy min_torque <= 0 <= max_torque and "
                               f"causing_min_torque <= max_torque, got {self.min_torque}, {self.max_torque}, "
                               f"{self.causing_min_torque}")
+        for name in ("unwrap_heading", "causing_keeps_gap", "continue_logs", "follow_successors", "exact_contact",
+                     "trig_table", "reference_lane_projection"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"WorldConfig.{name} must be True or False, got {getattr(self, name)!r}")
 
     @classmethod
     def reference(cls) -> WorldConfig:
         """The reference implementation's behaviour where reproducible: raw heading differences, −163 N·m for the
-        causing car, no lane successors, the corner contact rule with its defects, the sin/cos table, the
+        causing car, which keeps no gap, no lane successors, the corner contact rule with its defects, the sin/cos table, the
         reference's lanelet projection."""
-        return cls(unwrap_heading=False, causing_min_torque=REFERENCE_CAUSING_MIN_TORQUE, follow_successors=False,
-                   exact_contact=False, contact_model="corner", trig_table=True, reference_lane_projection=True)
+        return cls(unwrap_heading=False, causing_min_torque=REFERENCE_CAUSING_MIN_TORQUE, causing_keeps_gap=False,
+                   follow_successors=False, exact_contact=False, contact_model="corner", trig_table=True,
+                   reference_lane_projection=True)
 
     def replace(self, **changes) -> WorldConfig:
         """A copy with some options changed (ConfigError for unknown names)."""
@@ -160,6 +179,7 @@ class World:
         self.dt = 1.0 / recording.meta.frame_rate
         self.frame_ms = 1000.0 / recording.meta.frame_rate
         self._column = {int(i): n for n, i in enumerate(body_ids)}
+        self._schedules: list[dict[int, tuple[float, float, int, float]]] = []   # shared by clones (``do``)
 
     # ------------------------------------------------------------------------------------------- construction
 
@@ -172,7 +192,8 @@ class World:
         Args:
             recording: the recording (shared, never copied).
             frame: start frame (integer frame index of the recording).
-            body_ids: track ids of the bodies; default every track recorded in frames ``frame..last_frame``.
+            body_ids: track ids of the bodies; default every track recorded in frames ``frame..last_frame`` (and
+                the continued ones, ``recorded.tracks_in_window``).
             last_frame: last frame of recorded data the world uses (default: the recording's last frame);
                 stepping beyond it leaves only controlled bodies. The recorded states are a dense
                 (frames × bodies) table, so pass a window for long recordings (ConfigError beyond 1 GiB).
@@ -195,7 +216,7 @@ class World:
         if last_frame < frame:
             raise SceneError(f"last_frame {last_frame} is before the start frame {frame}")
         if body_ids is None:
-            tracks = [t for t in recording.tracks.values() if t.first_frame <= last_frame and t.last_frame >= frame]
+            tracks = tracks_in_window(recording, frame, last_frame, config.continue_logs)
         else:
             tracks = [recording.track(_integer(i, "body id")) for i in body_ids]
             ids = [t.id for t in tracks]
@@ -211,7 +232,8 @@ class World:
         ids = np.array([t.id for t in tracks], dtype=np.int64)
         ids.setflags(write=False)
         params = body_params(tracks, recording.meta.dataset)
-        recorded = recorded_states(recording, tracks, frame - 1, last_frame, config.unwrap_heading)
+        recorded = recorded_states(recording, tracks, frame - 1, last_frame, config.unwrap_heading,
+                                   config.continue_logs)
         lanes = LaneIndex(recording.road_map, config.follow_successors, config.reference_lane_projection)
         state = WorldState.empty(frame, 1, len(tracks), len(lanes))
         background = None
@@ -221,7 +243,8 @@ class World:
             if clash or len({t.id for t in others}) != len(others):
                 raise ConfigError(f"replayed bodies must be distinct and not among body_ids; repeated: {clash}")
             background = ReplayedBodies.of(recording, others, frame - 1, last_frame, config.unwrap_heading,
-                                           Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd"))
+                                           Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd"),
+                                           config.continue_logs)
         world = cls(recording, ids, params, recorded, lanes, config, state, background)
         world._start(frame)
         return world
@@ -232,7 +255,7 @@ class World:
         r[_TQ] = r[_ST] = r[_PHI] = r[_VG] = np.nan
         r[_TMIN] = self.config.min_torque
         it[_MODE] = BodyMode.RECORDED
-        it[_LG] = -1
+        it[_LG] = it[_SCHED] = -1
         it[_OSTART] = frame
         previous = self.recorded.row(frame - 1)
         rec = self.recorded
@@ -310,7 +333,8 @@ class World:
 
     # ------------------------------------------------------------------------------------------- intervention
 
-    def do(self, body_id: int, action: Action, from_frame: int, *, worlds=None, causing: bool = False) -> None:
+    def do(self, body_id: int, action: Action, from_frame: int, *, worlds=None, causing: bool = False,
+           right_of_way: bool = False, then: Sequence[tuple[int, Action]] = ()) -> None:
         """Intervene on body ``body_id``'s controller input: from ``from_frame`` it is CONTROLLED with ``action``.
 
         A body still following its log at ``from_frame`` is simulated from its recorded state there (spec §2.7:
@@ -324,7 +348,16 @@ class World:
             body_id: track id.  action: the Action (fields scalar or shaped (number of selected worlds,)).
             from_frame: integer frame.  worlds: which worlds (index array, slice or bool mask; default all).
             causing: use ``config.causing_min_torque`` as the body's lower torque clamp (the causing car of a
-                counterfactual) instead of ``config.min_torque``.
+                counterfactual) instead of ``config.min_torque``, and keep a gap to the bodies ahead if
+                ``config.causing_keeps_gap``.
+            right_of_way: only the contacts the body is at fault for act on it (``contacts`` "Fault"): a body
+                that drives into it from behind or from the side pushes it no more than it would have had that
+                driver reacted — what the recorded drivers around a planned car, replaying their logs, cannot do
+                for its alternative actions. Its F_env, τ_env and so max |F_env| count only those contacts.
+            then: later actions ``(frame, Action)`` (scalar fields, frames ascending after ``from_frame``): the body
+                switches to each at the start of its frame (its goals only; the outcome accumulators run on), in
+                every selected world and every world later cloned from them — e.g. a simulated car following its
+                extracted actions.
         Raises SceneError for an unknown body or a frame outside its life, ConfigError for bad actions.
         """
         column = self.column(body_id)
@@ -378,6 +411,9 @@ class World:
         r[_FLG, selected, column] = lane_frame
         r[_VG, selected, column] = speed
         r[_TMIN, selected, column] = self.config.causing_min_torque if causing else self.config.min_torque
+        it[_KG, selected, column] = int(causing and self.config.causing_keeps_gap)
+        it[_ROW, selected, column] = int(right_of_way)
+        it[_SCHED, selected, column] = self._schedule(body_id, from_frame, then)
         self._reset_outcome(selected, column, from_frame)
 
     def do_many(self, body_ids: Sequence[int], action: Action, from_frames) -> None:
@@ -450,9 +486,49 @@ class World:
         r[_FLG][:, columns] = lane_frame
         r[_VG][:, columns] = speed
         r[_TMIN][:, columns] = self.config.min_torque
+        it[_KG][:, columns] = 0
+        it[_ROW][:, columns] = 0
+        it[_SCHED][:, columns] = -1
         it[_OSTART][:, columns] = starts
         it[_CUMLT][:, columns] = np.where(starts == self.frame, it[_LASTLT][:, columns], 0)
         r[_MAXEF][:, columns] = 0.0
+        r[_MAXFF][:, columns] = 0.0
+
+    def _schedule(self, body_id: int, from_frame: int, then: Sequence[tuple[int, Action]]) -> int:
+        """Index of a new schedule of later actions (−1 for none), checked: frame → (v_g, t_vg, lane index, t_Lg).
+        Schedules are shared by the World and its clones (they only grow)."""
+        if not then:
+            return -1
+        table: dict[int, tuple[float, float, int, float]] = {}
+        previous = from_frame
+        for frame, action in then:
+            frame = _integer(frame, "scheduled action frame")
+            if frame <= previous:
+                raise ConfigError(f"scheduled actions of body {body_id} must come at ascending frames after "
+                                  f"{from_frame}, got frame {frame} after {previous}")
+            speed, speed_frame = float(action.speed), float(action.speed_frame)
+            lane_frame = speed_frame if action.lane_frame is None else float(action.lane_frame)
+            if not (math.isfinite(speed) and speed >= 0 and math.isfinite(speed_frame) and math.isfinite(lane_frame)):
+                raise ConfigError(f"scheduled action of body {body_id} at frame {frame} needs a finite speed goal >= 0 "
+                                  f"m/s and finite goal frames, got {action}")
+            lane = -1 if action.lane is None else self.lane_index.index_of(int(action.lane))
+            if action.lane is not None and lane < 0:
+                raise ConfigError(f"scheduled lane goal {action.lane} of body {body_id} is not a lane of the map")
+            table[frame] = (speed, speed_frame, lane, lane_frame)
+            previous = frame
+        self._schedules.append(table)
+        return len(self._schedules) - 1
+
+    def _apply_schedules(self, frame: int) -> None:
+        """Switch the bodies whose schedule has an action at ``frame`` to it (``do``'s ``then``)."""
+        it, r = self.state.ints, self.state.real
+        for index, table in enumerate(self._schedules):
+            goal = table.get(frame)
+            if goal is None:
+                continue
+            worlds, bodies = np.nonzero((it[_SCHED] == index) & (it[_MODE] == _CONTROLLED))
+            r[_VG][worlds, bodies], r[_FVG][worlds, bodies] = goal[0], goal[1]
+            it[_LG][worlds, bodies], r[_FLG][worlds, bodies] = goal[2], goal[3]
 
     def _lane_indices(self, lane_ids: np.ndarray) -> np.ndarray:
         """Lane indices of lane ids (−1 for ids the map does not have), vectorised."""
@@ -492,12 +568,14 @@ class World:
         it[_OSTART][:, columns] = self.frame
         it[_CUMLT][:, columns] = it[_LASTLT][:, columns]
         r[_MAXEF][:, columns] = 0.0
+        r[_MAXFF][:, columns] = 0.0
 
     def _reset_outcome(self, selected: np.ndarray, column: int, start: int) -> None:
         it, r = self.state.ints, self.state.real
         it[_OSTART, selected, column] = start
         it[_CUMLT, selected, column] = it[_LASTLT, selected, column] if start == self.frame else 0
         r[_MAXEF, selected, column] = 0.0
+        r[_MAXFF, selected, column] = 0.0
 
     def _worlds(self, worlds) -> np.ndarray:
         index = np.arange(self.batch_size)
@@ -544,7 +622,9 @@ class World:
                            s.lanes[:, columns])
         ids = self.body_ids[columns]
         ids.setflags(write=False)
-        return World(self.recording, ids, params, recorded, self.lane_index, self.config, state)
+        world = World(self.recording, ids, params, recorded, self.lane_index, self.config, state)
+        world._schedules = self._schedules
+        return world
 
     def select(self, worlds) -> World:
         """A World of the chosen worlds only (state copied)."""
@@ -609,6 +689,8 @@ class World:
         r, it = s.real, s.ints
         frame = s.frame
         following = frame + 1
+        if self._schedules:
+            self._apply_schedules(frame)
         mode = it[_MODE]
         simulated = (mode == _CONTROLLED) & (it[_START] <= frame)
         removed = mode == _REMOVED
@@ -633,6 +715,9 @@ class World:
         torque = kernels.motor_torques(worlds, bodies, r[_VX], r[_VY], r[_COS], r[_SIN], r[_FX], r[_FY], r[_VG],
                                        r[_FVG], r[_TMIN], p.mass, p.wheel_radius, frame, self.frame_ms,
                                        self.config.max_torque, SPEED_HORIZON_MIN)
+        keeping = np.flatnonzero(self.state.ints[_KG][worlds, bodies] == 1)
+        if len(keeping):
+            self._keep_gaps(torque, worlds, bodies, keeping, frame)
         point_x, point_y, reach_x, reach_y = kernels.look_ahead(worlds, bodies, r[_PX], r[_PY], r[_VX], r[_VY],
                                                                 r[_FLG], frame, self.frame_ms, STEER_HORIZON_MIN)
         target_x, target_y = self.lane_index.map_point(point_x, point_y, self.state.ints[_LG][worlds, bodies])
@@ -653,6 +738,37 @@ class World:
                         r[_FY], r[_TAU], self.state.ints[_START], torque, steer, phi, cos_s, sin_s, p.axle,
                         p.wheel_radius, p.cornering, p.max_slip, p.mass, p.inertia, recorded, frame, self.dt,
                         r[_AX], r[_AY], r[_AL], r[_TQ], r[_ST], r[_PHI])
+
+    def _keep_gaps(self, torque: np.ndarray, worlds: np.ndarray, bodies: np.ndarray, keeping: np.ndarray,
+                   frame: int) -> None:
+        """Where the gap keeping binds (``controller`` "Gap keeping") the torque of entry m in ``keeping`` becomes
+        the one reaching the safe speed within this step (in place)."""
+        kw, kb = worlds[keeping], bodies[keeping]
+        safe = self.gap_speed_limits(kw, kb)
+        r, p = self.state.real, self.params
+        binding = safe < r[_VG][kw, kb]
+        if not binding.any():
+            return
+        kw, kb = kw[binding], kb[binding]
+        goal, goal_frame = r[_VG].copy(), r[_FVG].copy()
+        goal[kw, kb], goal_frame[kw, kb] = safe[binding], frame
+        torque[keeping[binding]] = kernels.motor_torques(kw, kb, r[_VX], r[_VY], r[_COS], r[_SIN], r[_FX], r[_FY],
+                                                         goal, goal_frame, r[_TMIN], p.mass, p.wheel_radius, frame,
+                                                         self.frame_ms, self.config.max_torque, self.dt)
+
+    def gap_speed_limits(self, worlds: np.ndarray, bodies: np.ndarray) -> np.ndarray:
+        """(M,) the gap keeping's speed limit (m/s; +inf with nothing ahead) of the entries (worlds[m], bodies[m])
+        (column indices) at the current frame, behind every present body of their world and the replayed bodies
+        (``controller`` module docstring, "Gap keeping")."""
+        s, g = self.state, self.geometry
+        r = s.real
+        rep = self.replayed.at(self.frame) if self.replayed is not None else None
+        others = (rep.px, rep.py, rep.vx, rep.vy, rep.half_length, rep.half_width) if rep is not None and len(rep) \
+            else (np.zeros(0),) * 6
+        return kernels.gap_speed_limits(np.asarray(worlds, dtype=np.int64), np.asarray(bodies, dtype=np.int64),
+                                        r[_PX], r[_PY], r[_COS], r[_SIN], r[_VX], r[_VY], s.ints[_PRESENT] == 1,
+                                        g.half_length, g.half_width, *others, GAP_RANGE, GAP_DECEL, GAP_REACTION,
+                                        GAP_STANDSTILL)
 
     def _load_recorded(self, following_log: np.ndarray, frame: int) -> None:
         """Bodies of ``following_log`` take their recorded state at ``frame`` (zeros and absent outside it)."""
@@ -685,18 +801,26 @@ class World:
         known = simulated | (self.recorded.velocity_valid[row] if row is not None else False)       # (B, N)
         if self.replayed is not None:
             worlds, bodies = np.nonzero(present & (it[_MODE] == _CONTROLLED))
-            r[_FX], r[_FY], r[_TAU] = 0.0, 0.0, 0.0
+            r[_FX], r[_FY], r[_TAU], r[_FF] = 0.0, 0.0, 0.0, 0.0
             r[_DH] = np.nan
             if len(worlds):
-                values = entry_forces(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known, worlds, bodies,
-                                      self.geometry, self.dt, self.config.exact_contact, self.config.contact_model,
-                                      self.replayed.at(self.frame))
-                for k, value in zip((_FX, _FY, _TAU), values):
+                fx, fy, tau, fault_x, fault_y, fault_tau = entry_forces(
+                    r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known, worlds, bodies, self.geometry,
+                    self.dt, self.config.exact_contact, self.config.contact_model, self.replayed.at(self.frame))
+                ruled = it[_ROW][worlds, bodies] == 1
+                fx, fy, tau = (np.where(ruled, fault, full) for fault, full in
+                               ((fault_x, fx), (fault_y, fy), (fault_tau, tau)))
+                for k, value in zip((_FX, _FY, _TAU, _FF), (fx, fy, tau, np.hypot(fault_x, fault_y))):
                     r[k][worlds, bodies] = value
             return
-        fx, fy, tau, headway = environment(r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known, self.geometry,
-                                           self.dt, self.config.exact_contact, self.config.contact_model)
-        r[_FX], r[_FY], r[_TAU], r[_DH] = fx, fy, tau, headway
+        fx, fy, tau, headway, fault_x, fault_y, fault_tau = environment(
+            r[_PX], r[_PY], r[_VX], r[_VY], cos_h, sin_h, present, known, self.geometry, self.dt,
+            self.config.exact_contact, self.config.contact_model)
+        ruled = (it[_ROW] == 1) & simulated
+        if ruled.any():
+            fx, fy, tau = (np.where(ruled, fault, full) for fault, full in
+                           ((fault_x, fx), (fault_y, fy), (fault_tau, tau)))
+        r[_FX], r[_FY], r[_TAU], r[_DH], r[_FF] = fx, fy, tau, headway, np.hypot(fault_x, fault_y)
 
     def _accumulate(self, frame: int) -> None:
         """Lane transitions and max |F_env| at ``frame`` (the new current frame)."""
@@ -708,7 +832,9 @@ class World:
         it[_LASTLT] = transition
         it[_CUMLT] += np.where(frame >= it[_OSTART], transition, 0)
         force = np.hypot(r[_FX], r[_FY])
-        r[_MAXEF] = np.where(frame > it[_OSTART], np.maximum(r[_MAXEF], force), r[_MAXEF])
+        after_start = frame > it[_OSTART]
+        r[_MAXEF] = np.where(after_start, np.maximum(r[_MAXEF], force), r[_MAXEF])
+        r[_MAXFF] = np.where(after_start, np.maximum(r[_MAXFF], r[_FF]), r[_MAXFF])
 
     # ------------------------------------------------------------------------------------------- outcomes
 
@@ -728,7 +854,7 @@ class World:
             done = present & lane_ok & (np.abs(u - r[_VG]) <= SPEED_DONE_TOLERANCE)
         return Outcome(lane_transitions=it[_CUMLT].copy(), final_speed=u, dist_headway=self._headways(columns) if self.replayed is not None else r[_DH].copy(),
                        max_env_force=r[_MAXEF].copy(), action_done=done, present=present,
-                       body_ids=self.body_ids[columns], frame=self.frame)
+                       body_ids=self.body_ids[columns], frame=self.frame, max_fault_force=r[_MAXFF].copy())
 
     def _headways(self, columns: np.ndarray) -> np.ndarray:
         """(B, K) distance headway (m) of the bodies at ``columns`` at the current frame, to every present body and

@@ -65,7 +65,7 @@ def test_outputs_are_the_published_schema_plus_extras(tmp_path, fake_core, capsy
         document = json.loads((tmp_path / Path(meta_path).name).read_text())
         assert {k: document[k] for k in meta} == meta
         assert document["causal_links"] == {str(meta["convoy_head_id"]): [meta["convoy_tail_id"]]}
-        assert document["threshold"] == 0.3 and document["twin"] == "asymmetric"
+        assert document["threshold"] == 0.3 and document["twin"] == "symmetric"
         assert document["explanations"] and "time_elapsed_in_microseconds" in document
     assert not list(tmp_path.glob(".*.tmp")) and not (tmp_path / "failures.json").exists()
 
@@ -245,7 +245,7 @@ def test_end_to_end_real_analysis_on_a_builtin_scene(tmp_path, capsys):
         document = json.loads((swept / folder / scene.name).read_text())
         assert tuple(document)[:len(PUBLISHED_KEYS)] == PUBLISHED_KEYS
         assert {k: document[k] for k in meta} == meta and document["time_elapsed_in_microseconds"] == 0
-        assert document["threshold"] == threshold and document["twin"] == "asymmetric"
+        assert document["threshold"] == threshold and document["twin"] == "symmetric"
         assert len(document["explanations"]) == len(document["links"])
         assert all(link["impact"] > threshold for link in document["links"])
         linked = sorted((p["cause_id"], p["effect_id"]) for p in document["pairs"] if p["linked"])

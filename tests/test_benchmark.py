@@ -36,6 +36,10 @@ def test_every_method_and_setting_is_scored_on_the_same_scenes(run):
     pooled = evaluate([read_scene_links(path) for path in files]).counts
     row = next(r for r in report["rows"] if r["method"] == "SimCARS symmetric" and r["threshold"] == 0.0)
     assert (row["pooled"]["tp"], row["pooled"]["fp"], row["pooled"]["fn"]) == (pooled.tp, pooled.fp, pooled.fn)
+    directed = evaluate([read_scene_links(path) for path in files])
+    assert (row["directed"]["tp"], row["directed"]["fp"], row["directed"]["reversed_only"]) == (
+        directed.directed.tp, directed.directed.fp, directed.reversed_only)
+    assert all({"precision", "recall", "f1", "reversed_only"} <= set(r["directed"]) for r in report["rows"])
     v1 = sorted((out / "simcars_v1" / "0.5").glob("*.json"))
     hybrid = evaluate([read_scene_links(path, "hybrid_causal_links") for path in v1]).counts
     row = next(r for r in report["rows"] if r["method"] == "SimCARS v1 hybrid" and r["threshold"] == 0.5)
@@ -49,6 +53,7 @@ def test_report_files_and_a_rerun_reuses_everything(run):
     out, report = run
     table = (out / "report.md").read_text()
     assert "| method | best setting |" in table and "SimCARS symmetric" in table and "pcmci" in table
+    assert "| dir. P | dir. R | dir. F1 | rev. only |" in table
     for figure in ("f1.png", "roc.png"):
         assert (out / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     outputs = sorted(p for p in out.rglob("*.json") if p.name != "report.json")

@@ -113,9 +113,9 @@ def test_links_against_the_published_outputs(recording, faithful):
 
 def test_the_world_fixes_alone_keep_the_reference_agreement(recording, reference_log):
     """The World's fixes (−3260 N·m braking for the causing car, least-penetration contacts, exact trigonometry) with
-    the reference's pairs and metric: the well-conditioned pairs and profiles still agree with the reference."""
+    the reference's method otherwise: the well-conditioned pairs and profiles still agree with the reference."""
     pairs, best = reference_log
-    config = AnalysisConfig(first_action_causes=False, discard_crashed=False, signed_lane_change=True)
+    config = AnalysisConfig.reference(world=WorldConfig(causing_keeps_gap=False))
     analysis = analyse_scene(recording, AGENTS, config, meta=META)
     assert analysis.links == {2: [1]}
     ours = {(p.cause_id, p.cause_index, p.effect_id, p.effect_index): p for p in analysis.pairs}
@@ -125,14 +125,16 @@ def test_the_world_fixes_alone_keep_the_reference_agreement(recording, reference
     for key in [(1, 1), (4, 2)]:
         assert reference_units(analysis.profiles[key].best_action) == best[key]
     assert analysis.explanations[0] == ("vehicle 2 braking at 5.2 s caused vehicle 1 to speed up to 26 m/s, as "
-                                        "vehicle 1 prioritises safety")
+                                        "vehicle 1 prioritises safety; had vehicle 2 not braked, vehicle 1 would "
+                                        "have aimed for 5 m/s instead of 22.5 m/s")
 
 
 def test_default_config(recording):
+    """The default method finds the convoy's one link, leader 1 → follower 2, and no other (the reference also
+    links 2 → 1 and 2 → 3); an agent's action 0 is tested as a cause too."""
     analysis = analyse_scene(recording, AGENTS, meta=META)
-    assert analysis.links == {1: [2], 2: [1], 3: [1]}
-    first = [p for p in analysis.pairs if p.cause_index == 0]
-    assert first and {(p.cause_id, p.effect_id) for p in first if p.linked} == {(2, 1), (3, 1)}   # action 0 too
+    assert analysis.links == {1: [2]}
+    assert any(p.cause_index == 0 for p in analysis.pairs)
     assert all(p.linked == (p.impact > 0 and not p.cause_crashed) for p in analysis.pairs)
     timing = analysis.timing
     assert set(timing) == {"extraction", "learning", "twin_worlds", "total"}
@@ -140,8 +142,8 @@ def test_default_config(recording):
     data = json.loads(analysis.to_json())
     assert list(data)[:6] == ["scene_id", "convoy_head_id", "convoy_tail_id", "independent_ids", "causal_links",
                               "time_elapsed_in_microseconds"]
-    assert data["causal_links"] == {"1": [2], "2": [1], "3": [1]} and data["time_elapsed_in_microseconds"] > 0
-    assert data["twin"] == "asymmetric" and data["threshold"] == 0.0 and len(data["profiles"]) == 10
+    assert data["causal_links"] == {"1": [2]} and data["time_elapsed_in_microseconds"] > 0
+    assert data["twin"] == "symmetric" and data["threshold"] == 0.0 and len(data["profiles"]) == 10
     assert {"first_action_causes", "discard_crashed", "signed_lane_change"} <= set(data["config"])
 
 

@@ -9,7 +9,8 @@ import pytest
 
 from simcars.analysis.cli import main
 from simcars.analysis.evaluation import (Counts, clean_counts, directed_counts, evaluate, evaluate_paths,
-                                         legacy_counts, read_scene_links, v1_scene_scores)
+                                         found_only_reversed, legacy_counts, read_scene_links, summary_line,
+                                         v1_scene_scores)
 from simcars.replay import ConfigError, SceneError
 
 HEAD, TAIL = 1, 2
@@ -63,6 +64,21 @@ def test_tail_to_head_is_true_undirected_but_false_directed(tmp_path):
     scene = _scene(tmp_path, {"2": [1]})
     assert legacy_counts(scene) == clean_counts(scene) == Counts(tp=1, fp=0, fn=0, tn=5)
     assert directed_counts(scene) == Counts(tp=0, fp=1, fn=1, tn=10)
+
+
+def test_scenes_found_only_reversed_are_counted_and_summarised(tmp_path):
+    reversed_only = _scene(tmp_path, {"2": [1]}, name="r")
+    both = _scene(tmp_path, {"1": [2], "2": [1]}, name="b")
+    forward = _scene(tmp_path, {"1": [2], "3": [4]}, name="f")
+    assert [found_only_reversed(s) for s in (reversed_only, both, forward)] == [True, False, False]
+    evaluation = evaluate([reversed_only, both, forward])
+    assert evaluation.reversed_only == 1 and evaluation.to_json()["reversed_only"] == 1
+    assert evaluation.directed == Counts(tp=2, fp=3, fn=1, tn=30)
+    line = summary_line(evaluation)
+    assert "F1 0.857" in line                                          # undirected: TP 3, FP 1
+    assert "directed head → tail: precision 0.400, recall 0.667, F1 0.500" in line
+    assert line.endswith("found only reversed in 1 of 3 scenes")
+    assert "reversed" not in summary_line(evaluate([forward], legacy=True))
 
 
 def test_scene_without_the_true_link_is_a_false_negative(tmp_path):

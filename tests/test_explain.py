@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from simcars.envs import Action
 from simcars.envs.extraction import TimedAction
 from simcars.analysis.explain import METRIC_PHRASES, describe_change, explain_graph, explain_link
 from simcars.analysis.graph import CausalGraph, Link
@@ -33,6 +34,24 @@ def test_the_issue_example():
                             first_frame=1)
     assert sentence == ("vehicle 12 braking at 31.2 s caused vehicle 15 to slow to 20 m/s, as vehicle 15 "
                         "prioritises keeping its headway")
+
+
+def test_the_counterfactual_is_said_with_both_best_actions():
+    cause = acts((3, 30.0, 7), (781, 22.0, 7))
+    effect = acts((3, 30.0, 7), (800, 20.0, 7))
+    kept, slowed = Action(25.0, 862.5, 7, 800), Action(20.0, 862.5, 7, 800)
+    sentence = explain_link(12, cause, 1, 15, effect, 1, profile(collision=0.3), road_map=ROAD, first_frame=1,
+                            factual_best=slowed, counterfactual_best=kept)
+    assert sentence.endswith("as vehicle 15 prioritises safety; had vehicle 12 not braked, vehicle 15 would have "
+                             "aimed for 25 m/s instead of 20 m/s")
+    later, other_lane = Action(20.0, 925.0, 7, 800), Action(20.0, 862.5, 6, 800)
+    timed = explain_link(12, cause, 1, 15, effect, 1, None, first_frame=1, factual_best=slowed,
+                         counterfactual_best=later)
+    assert timed.endswith("would have aimed for 20 m/s by 37.0 s instead of 20 m/s by 34.5 s")
+    lane = explain_link(12, cause, 0, 15, effect, 1, None, first_frame=1, factual_best=slowed,
+                        counterfactual_best=other_lane)
+    assert lane.endswith("had vehicle 12 not headed for 30 m/s, vehicle 15 would have aimed for 20 m/s in lane 6 "
+                         "instead of 20 m/s in lane 7")
 
 
 @pytest.mark.parametrize("metric", sorted(METRIC_PHRASES))

@@ -32,6 +32,10 @@ def recording():
     return read_highd(REFERENCE / "synthetic_scene", STEM)
 
 
+#: The reference's extraction: manoeuvre starts on the sample grid.
+REFERENCE_PARAMS = ExtractionParams(refine_starts=False)
+
+
 def reference_actions(name: str) -> dict[int, list[tuple[float, ...]]]:
     actions: dict[int, list[tuple[float, ...]]] = {}
     for match in _ACTION.finditer((REFERENCE / "cpp_outputs" / name).read_text()):
@@ -49,7 +53,7 @@ def ms(frame: float) -> float:
 def test_action_lists_match_the_reference_probes(recording, probe):
     expected = reference_actions(probe)
     assert sorted(expected) == [1, 2, 3, 4]
-    ours = extract_all(recording)
+    ours = extract_all(recording, params=REFERENCE_PARAMS)
     for car, rows in expected.items():
         assert len(ours[car]) == len(rows), car
         for action, (start, speed, speed_time, lane, lane_time) in zip(ours[car], rows):
@@ -60,13 +64,34 @@ def test_action_lists_match_the_reference_probes(recording, probe):
             assert ms(action.lane_frame) == lane_time
 
 
-def test_the_spec_example_of_car_1(recording):
-    """spec §7.1: braking 30→20 m/s over 4–8 s, accelerating 20→26 over 13–16 s."""
-    actions = extract_actions(recording, 1)
+def test_the_reference_example_of_car_1(recording):
+    """Car 1 brakes 30→20 m/s over 4–8 s and accelerates 20→26 over 13–16 s: the reference's sample-grid starts
+    (3760, 12880 ms) lie up to a sample (480 ms) before the manoeuvres; the refined starts are their onsets (4000,
+    13000 ms) and the end of the acceleration (16000 ms)."""
+    actions = extract_actions(recording, 1, REFERENCE_PARAMS)
     assert [(ms(a.start_frame), round(a.speed, 9), ms(a.speed_frame)) for a in actions] == [
         (80, 30.0, 3760), (3760, 20.0, 8080), (12880, 26.0, 16240), (16240, 26.0, 19960)]
     action = actions[1].action
     assert (action.speed_frame, action.lane, action.lane_frame) == (203, 7, 3)
+    refined = extract_actions(recording, 1)
+    assert [(ms(a.start_frame), ms(a.speed_frame)) for a in refined] == [
+        (80, 3760), (4000, 8080), (13000, 16240), (16000, 19960)]
+    assert [a.speed for a in refined] == [a.speed for a in actions]
+
+
+@pytest.mark.parametrize("onset_s", [5.0, 5.12, 5.3, 5.44])
+def test_refined_starts_find_the_onset_of_a_manoeuvre_between_samples(onset_s):
+    """Wherever the braking begins between two samples, the refined start is its frame (±1 on the 0.01 m position
+    grid of highD files), where the sample-grid start lies up to a sample before it."""
+    speed = ramp(20.0, [(0, 30.0), (onset_s, 30.0), (onset_s + 4.0, 22.0), (20.0, 22.0)])
+    track = straight_track(speed)
+    track = Track(track.id, track.frames, np.round(track.position, 2), track.heading, track.velocity,
+                  track.acceleration, track.length, track.width, track.vehicle_class, track.driving_direction)
+    rec = recording_of(track)
+    onset = 1 + int(round(onset_s * 25))
+    grid = extract_actions(rec, 1, REFERENCE_PARAMS)[1].start_frame
+    refined = extract_actions(rec, 1)[1].start_frame
+    assert abs(refined - onset) <= 1 and onset - 13 <= grid <= onset
 
 
 def test_raw_heading_gives_the_same_speeds(recording):

@@ -104,7 +104,7 @@ def test_planned_paths_start_at_the_record_and_reproduce_the_twin_test(recording
 def test_a_first_action_cause_is_re_simulated_with_its_held_action(recording, analysis):
     """A link from a cause's action 0: its counterfactual holds the speed and lane the record starts with, as in the
     twin test (the re-simulated final speeds equal the test's outcomes)."""
-    firsts = [p for p in analysis.pairs if p.linked and p.cause_index == 0]
+    firsts = [p for p in analysis.pairs if p.cause_index == 0]
     assert firsts
     for pair in firsts:
         paths = twin_paths(recording, analysis, pair)

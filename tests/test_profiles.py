@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from simcars.envs import Action, World, WorldConfig
-from simcars.envs.extraction import extract_all
+from simcars.envs.extraction import ExtractionParams, extract_all
 from simcars.envs.planner import RewardProfile, candidate_grid, first_best, lane_options, simulate_candidates
 from simcars.analysis.profiles import (COLUMNS, ObservedOutcome, RecordedTimeline, action_distance, design_matrix,
                                        effective_action, fit_profile, learn_profile, outcome_distance, solve_profile)
@@ -86,7 +86,7 @@ def test_simulated_design_matches_the_reference_without_collisions(recording):
     calm = design["max_env_force_mag"] <= 1000.0
     np.testing.assert_allclose(y[calm], design["target"][calm], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(X[calm, :5], np.column_stack([design[k] for k in FEATURES])[calm], atol=1e-9)
-    actions = extract_all(recording)[1]
+    actions = extract_all(recording, params=ExtractionParams(refine_starts=False))[1]
     learnt = fit_profile(plan, observed, actions[2], body_id=1, action_index=2, horizon=H, metrics=metrics)
     assert learnt.profile.signed_lane_change
     assert np.max(np.abs(np.r_[learnt.profile.weights, learnt.profile.bias] - REFERENCE_WEIGHTS)) < 0.05
@@ -95,7 +95,7 @@ def test_simulated_design_matches_the_reference_without_collisions(recording):
 
 
 def test_learn_profile_end_to_end(recording):
-    actions = extract_all(recording)[1]
+    actions = extract_all(recording, params=ExtractionParams(refine_starts=False))[1]
     learnt = learn_profile(recording, 1, actions, 2, config=WorldConfig.reference(), keep_design=True)
     assert learnt.candidates == 171 and learnt.horizon == H and learnt.start_frame == T0
     assert (learnt.best_action.speed, learnt.best_action.lane) == (15.0, 6)

@@ -13,7 +13,8 @@ from simcars.analysis.video import OVERLAY_ALPHA, OVERLAY_ROLE, Counterfactual, 
 from simcars.envs.render import ROAD, ROLE_COLOURS
 from simcars.replay import read_highd
 from simcars.replay.builtin import builtin_dir, builtin_scenes_dir
-from simcars.replay.scenes import read_scene_meta
+from simcars.envs.extraction import extract_actions
+from simcars.replay.scenes import load_scene, read_scene_meta
 
 SCENE = builtin_scenes_dir() / "scene-1-198_follows_195-5_independent.json"
 WINDOW = ["--start", "1700", "--end", "1750"]       # 2 s at 25 Hz: 51 frames
@@ -75,9 +76,12 @@ def test_an_unknown_video_suffix_is_refused(tmp_path, capsys):
 
 
 def test_counterfactual_after_the_window_is_refused(tmp_path, capsys):
+    _, recording = load_scene(SCENE)
+    start = extract_actions(recording, 195)[1].start_frame
+    assert start > 1720
     assert main(["render", "--scene", str(SCENE), "--start", "1700", "--end", "1720", "--counterfactual", "195:1",
                  "--out", str(tmp_path / "x.gif")]) == 2
-    assert "starts at frame 1773, after the window's last frame 1720" in capsys.readouterr().err
+    assert f"starts at frame {start}, after the window's last frame 1720" in capsys.readouterr().err
 
 
 def test_a_recording_window_and_an_mp4_without_imageio_ffmpeg_written_as_a_gif(tmp_path, monkeypatch, capsys):
