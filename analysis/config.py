@@ -9,11 +9,14 @@ its own (README, "What lifts SimCARS v2 here").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
 
-from simcars.envs import WorldConfig
-from simcars.envs.extraction import ExtractionParams
-from simcars.envs.planner import RewardProfile
+from simcars.envs.world import ExtractionParams, RewardProfile, WorldConfig
 from simcars.replay import ConfigError
 
 __all__ = ["TWIN_FORMS", "AnalysisConfig"]
@@ -32,8 +35,9 @@ class AnalysisConfig:
 
     Attributes:
         threshold: λ_a ≥ 0, the link threshold on the action distance (strict >; the paper's best F1 is at 0).
-        twin: ``symmetric`` (the default: it scores better on the development scenes of the convoy benchmark,
-            README "Which way the links run") or ``asymmetric`` (the reference's form) (``twins``).
+        twin: ``asymmetric`` (the reference's form and the default: the two forms tie on the development scenes of
+            the convoy benchmark and the asymmetric one is ahead on the built-in scenes, README "Which way the
+            links run") or ``symmetric`` (``twins``).
         extraction: ExtractionParams of the action extraction (the paper's 0.48/2.48/0.1/1.0/0.48, with the
             manoeuvre starts refined to the frame, ``envs.extraction``).
         world: WorldConfig of every World (defaults fix the reference's defects; the analysis's default also
@@ -43,11 +47,15 @@ class AnalysisConfig:
             every vehicle of the recording.
         first_action_causes: an agent's action 0 can be a cause, its counterfactual keeping the speed and lane it
             had when the action started (``twins.held_action``); the reference never tests action 0.
+        first_action_effects: an agent's action 0 is explained too (by the causes whose actions started before it:
+            the vehicles already in view when it appeared); the reference never explains action 0.
         discard_crashed: a pair whose causing agent crashes into a third party in its counterfactual world never
             links (the reference links it; ``twins`` module docstring, "Crashed counterfactuals").
         signed_lane_change: the reference's lane-change metric (``envs.planner`` module docstring).
         at_fault_collisions: the collision metric counts only collisions the planned car is at fault for
             (``envs.planner.RewardProfile``); the reference counts every collision.
+        raw_time_headway: the reference's headway metric, dh/fs without the speed floor
+            (``envs.planner`` module docstring).
         affected_right_of_way: the affected car's candidates feel only the contacts they are at fault for
             (``World.do``'s ``right_of_way``): the recorded drivers around it cannot react to its alternative
             actions, so one that would run into it from behind or from the side does not push it.
@@ -58,14 +66,16 @@ class AnalysisConfig:
     """
 
     threshold: float = 0.0
-    twin: str = "symmetric"
+    twin: str = "asymmetric"
     extraction: ExtractionParams = field(default_factory=ExtractionParams)
     world: WorldConfig = field(default_factory=_analysis_world)
     restrict_to_scene_agents: bool = True
     first_action_causes: bool = True
+    first_action_effects: bool = True
     discard_crashed: bool = True
     signed_lane_change: bool = False
     at_fault_collisions: bool = False
+    raw_time_headway: bool = False
     affected_right_of_way: bool = True
     followers_yield: bool = True
     outcome_horizon_s: float | None = 5.0
@@ -73,18 +83,20 @@ class AnalysisConfig:
     @classmethod
     def reference(cls, **changes) -> AnalysisConfig:
         """The reference's method as far as it can be reproduced: asymmetric twins, ``WorldConfig.reference()``,
-        the sample-grid action starts, action 0 never a cause, crashed counterfactuals kept, the signed
-        lane-change metric, every collision counted and felt, the recorded followers kept, horizons until the
-        next action."""
+        the sample-grid action starts, action 0 never a cause nor explained, crashed counterfactuals kept, the signed
+        lane-change metric and unguarded time headway, every collision counted and felt, the recorded followers
+        kept, horizons until the next action."""
         return cls(twin="asymmetric", world=WorldConfig.reference(), extraction=ExtractionParams(refine_starts=False),
-                   first_action_causes=False, discard_crashed=False, signed_lane_change=True,
-                   at_fault_collisions=False, affected_right_of_way=False, followers_yield=False,
-                   outcome_horizon_s=None).replace(**changes)
+                   first_action_causes=False, first_action_effects=False, discard_crashed=False,
+                   signed_lane_change=True,
+                   at_fault_collisions=False, raw_time_headway=True, affected_right_of_way=False,
+                   followers_yield=False, outcome_horizon_s=None).replace(**changes)
 
     @property
     def metrics(self) -> RewardProfile:
         """The reward metrics' constants of the analysis (a RewardProfile without weights)."""
-        return RewardProfile(signed_lane_change=self.signed_lane_change, at_fault_collisions=self.at_fault_collisions)
+        return RewardProfile(signed_lane_change=self.signed_lane_change, at_fault_collisions=self.at_fault_collisions,
+                             raw_time_headway=self.raw_time_headway)
 
     def horizon_frames(self, frame_rate: float) -> int | None:
         """``outcome_horizon_s`` in whole frames at ``frame_rate`` Hz (None without a cap)."""
@@ -102,8 +114,9 @@ class AnalysisConfig:
             raise ConfigError(f"AnalysisConfig.extraction must be ExtractionParams, got {self.extraction!r}")
         if not isinstance(self.world, WorldConfig):
             raise ConfigError(f"AnalysisConfig.world must be a WorldConfig, got {self.world!r}")
-        for name in ("restrict_to_scene_agents", "first_action_causes", "discard_crashed", "signed_lane_change",
-                     "at_fault_collisions", "affected_right_of_way", "followers_yield"):
+        for name in ("restrict_to_scene_agents", "first_action_causes", "first_action_effects", "discard_crashed",
+                     "signed_lane_change",
+                     "at_fault_collisions", "raw_time_headway", "affected_right_of_way", "followers_yield"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"AnalysisConfig.{name} must be True or False, got {getattr(self, name)!r}")
         horizon = self.outcome_horizon_s
@@ -121,10 +134,70 @@ class AnalysisConfig:
         return replace(self, **changes)
 
     def as_dict(self) -> dict:
-        """Every option as plain values (nested for ``extraction`` and ``world``)."""
+        """Every option as plain values (nested for ``extraction`` and ``world``); ``from_dict`` reads it back."""
         out: dict = {}
         for f in fields(self):
             value = getattr(self, f.name)
             out[f.name] = {g.name: getattr(value, g.name) for g in fields(value)} \
                 if f.name in ("extraction", "world") else value
         return out
+
+    @classmethod
+    def from_dict(cls, options: Mapping, base: AnalysisConfig | None = None) -> AnalysisConfig:
+        """``base`` (default: ``AnalysisConfig()``) with the options of ``options`` changed: a mapping shaped like
+        ``as_dict()``'s, any subset of its keys, ``extraction`` and ``world`` mappings of some of their options.
+        Numbers may be ints; an optional number (``outcome_horizon_s``) may be None or the string ``"none"`` (TOML
+        has no null). ConfigError naming the key for an unknown key or a value of the wrong type or range.
+        ``from_dict(c.as_dict()) == c``."""
+        return _changed(cls() if base is None else base, options, "")
+
+    @classmethod
+    def from_toml(cls, path: str | Path, base: AnalysisConfig | None = None) -> AnalysisConfig:
+        """``from_dict`` of the TOML file ``path``: top-level keys are AnalysisConfig options, the ``[world]`` table
+        WorldConfig's, ``[extraction]`` ExtractionParams'. ConfigError naming the file (and the key) for a file
+        that cannot be read, is not TOML or has a bad option."""
+        try:
+            options = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as error:
+            raise ConfigError(f"{path}: cannot read it: {error.strerror or error}") from None
+        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+            raise ConfigError(f"{path}: not a TOML file: {error}") from None
+        try:
+            return cls.from_dict(options, base)
+        except ConfigError as error:
+            raise ConfigError(f"{path}: {error}") from None
+
+
+def _changed(current, options: object, prefix: str):
+    """The config dataclass ``current`` with the options of the mapping ``options`` changed (nested dataclass
+    options from nested mappings); ``prefix`` names ``current``'s key in messages (``""`` or ``"world."``)."""
+    if not isinstance(options, Mapping):
+        raise ConfigError(f"{prefix[:-1]} must be a table of options, got {options!r}")
+    hints = typing.get_type_hints(type(current))
+    names = [f.name for f in fields(current)]
+    unknown = [key for key in options if key not in names]
+    if unknown:
+        raise ConfigError(f"unknown key {prefix}{unknown[0]}; the keys{' of ' + prefix[:-1] if prefix else ''} are "
+                          f"{', '.join(names)}")
+    changes = {}
+    for key, value in options.items():
+        if is_dataclass(hints[key]):
+            changes[key] = _changed(getattr(current, key), value, f"{prefix}{key}.")
+        else:
+            changes[key] = _checked(f"{prefix}{key}", hints[key], value)
+    return replace(current, **changes)
+
+
+def _checked(name: str, hint: object, value: object) -> object:
+    """``value`` of the option ``name`` of type ``hint`` (bool, float, str or float | None), ints as floats and
+    ``"none"`` as None; ConfigError if it has another type."""
+    optional = isinstance(hint, types.UnionType)
+    if optional and (value is None or value == "none"):
+        return None
+    kind = float if optional else hint
+    if kind is bool and isinstance(value, bool) or kind is str and isinstance(value, str):
+        return value
+    if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    wanted = {bool: "true or false", float: "a number", str: "a string"}[kind] + (' or "none"' if optional else "")
+    raise ConfigError(f"{name} must be {wanted}, got {value!r}")

@@ -1,6 +1,6 @@
 """Precision, recall, fallout and F1 of discovered causal links against the convoy ground truth.
 
-Input: per-scene JSON files in the published schema (spec/datasets.md §6.1)::
+Input: per-scene JSON files in the published schema (docs/datasets.md, "Evaluation")::
 
     {"scene_id": 1, "convoy_head_id": 43, "convoy_tail_id": 51, "independent_ids": [1, 8],
      "causal_links": {"43": [51], "8": [1, 51]}, "time_elapsed_in_microseconds": 32075550, ...}
@@ -26,12 +26,13 @@ The ground truth of a convoy scene is the single link between head and tail. Per
 Pooled over the scenes: precision = TP/(TP+FP) (0 with no positives), recall = TP/(TP+FN),
 fallout = FP/(FP+TN) (0 when FP + TN = 0), F1 = 2TP/(2TP+FP+FN); execution time = mean and sample standard
 deviation of ``time_elapsed_in_microseconds`` / 1e6 (s). The per-scene (macro) metrics of the SimCARS v1
-evaluator (§6.2) are reported too.
+evaluator are reported too.
 """
 
 from __future__ import annotations
 
 import glob
+import json
 import math
 import os
 import re
@@ -40,11 +41,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from simcars.replay.errors import ConfigError, SceneError
-from simcars.replay.scenes import read_json_object
+from simcars.replay import ConfigError, SceneError, read_json_object
 
 #: File names an analysis output folder holds that are not scene results.
-NOT_SCENE_FILES = frozenset({"failures.json"})
+NOT_SCENE_FILES = frozenset({"failures.json", "simcars-run.json"})
 
 #: Folder names that carry a threshold when the files have no ``threshold`` field: ``0.3``, ``lambda_0.3``.
 _THRESHOLD_FOLDER = re.compile(r"^(?:lambda|λ)?[_=-]?([0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)$")
@@ -83,44 +83,11 @@ def read_scene_links(path: str | os.PathLike, field: str = "causal_links") -> Sc
             raise SceneError(f"{path}: missing key '{key}'")
         return data[key]
 
-    def identifier(key: str, value: object) -> int:
-        if isinstance(value, bool):
-            raise SceneError(f"{path}: key '{key}' must hold integer ids, got {value!r}")
-        if isinstance(value, int):
-            return value
-        if isinstance(value, str) and re.fullmatch(r"\s*-?[0-9]+\s*", value):
-            return int(value)
-        raise SceneError(f"{path}: key '{key}' must hold integer ids, got {value!r}")
-
-    scene_id = identifier("scene_id", require("scene_id"))
-    head = identifier("convoy_head_id", require("convoy_head_id"))
-    tail = identifier("convoy_tail_id", require("convoy_tail_id"))
-    if "independent_ids" not in data and "independent_id" in data:  # SimCARS v1 files
-        raw = data["independent_id"]
-        independents_key = "independent_id"
-        raw = raw if isinstance(raw, list) else [raw]
-    else:
-        independents_key = "independent_ids"
-        raw = require("independent_ids")
-        if not isinstance(raw, list):
-            raise SceneError(f"{path}: key 'independent_ids' must be a list of track ids, got {raw!r}")
-    independents = tuple(identifier(independents_key, i) for i in raw)
-
-    if field not in data:
-        fields = [key for key in data if key.endswith("causal_links")]
-        hint = f"; it has {fields}: pick one with --field" if fields else ""
-        raise SceneError(f"{path}: missing key '{field}'{hint}")
-    links_object = data[field]
-    if not isinstance(links_object, dict):
-        raise SceneError(f"{path}: key '{field}' must be an object {{\"<cause id>\": [effect ids]}}, "
-                         f"got {type(links_object).__name__}")
-    links = []
-    for cause_text, effects in links_object.items():
-        cause = identifier(f"{field}", cause_text)
-        if not isinstance(effects, list):
-            raise SceneError(f"{path}: key '{field}' entry '{cause_text}' must be a list of effect ids, "
-                             f"got {effects!r}")
-        links.extend((cause, identifier(f"{field}", effect)) for effect in effects)
+    scene_id = _identifier(path, "scene_id", require("scene_id"))
+    head = _identifier(path, "convoy_head_id", require("convoy_head_id"))
+    tail = _identifier(path, "convoy_tail_id", require("convoy_tail_id"))
+    independents = _independents(path, data, require)
+    links = _causal_links(path, data, field)
 
     micros = require("time_elapsed_in_microseconds")
     if isinstance(micros, bool) or not isinstance(micros, (int, float)) or not math.isfinite(micros):
@@ -135,6 +102,51 @@ def read_scene_links(path: str | os.PathLike, field: str = "causal_links") -> Sc
     if twin is not None and not isinstance(twin, str):
         raise SceneError(f"{path}: key 'twin' must be a string, got {twin!r}")
     return SceneLinks(path, scene_id, head, tail, independents, tuple(links), micros / 1.0e6, threshold, twin)
+
+
+def _identifier(path: Path, key: str, value: object) -> int:
+    """An integer track id (or its text) under ``key`` of the result file ``path``; SceneError otherwise."""
+    if isinstance(value, bool):
+        raise SceneError(f"{path}: key '{key}' must hold integer ids, got {value!r}")
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str) and re.fullmatch(r"\s*-?[0-9]+\s*", value):
+        return int(value)
+    raise SceneError(f"{path}: key '{key}' must hold integer ids, got {value!r}")
+
+
+def _independents(path: Path, data: dict, require) -> tuple[int, ...]:
+    """The independent ids of a result file (``independent_ids``, or SimCARS v1's ``independent_id``)."""
+    if "independent_ids" not in data and "independent_id" in data:  # SimCARS v1 files
+        raw = data["independent_id"]
+        independents_key = "independent_id"
+        raw = raw if isinstance(raw, list) else [raw]
+    else:
+        independents_key = "independent_ids"
+        raw = require("independent_ids")
+        if not isinstance(raw, list):
+            raise SceneError(f"{path}: key 'independent_ids' must be a list of track ids, got {raw!r}")
+    return tuple(_identifier(path, independents_key, i) for i in raw)
+
+
+def _causal_links(path: Path, data: dict, field: str) -> list[tuple[int, int]]:
+    """The (cause, effect) links under key ``field`` ({"<cause id>": [effect ids]}) of a result file."""
+    if field not in data:
+        fields = [key for key in data if key.endswith("causal_links")]
+        hint = f"; it has {fields}: pick one with --field" if fields else ""
+        raise SceneError(f"{path}: missing key '{field}'{hint}")
+    links_object = data[field]
+    if not isinstance(links_object, dict):
+        raise SceneError(f"{path}: key '{field}' must be an object {{\"<cause id>\": [effect ids]}}, "
+                         f"got {type(links_object).__name__}")
+    links = []
+    for cause_text, effects in links_object.items():
+        cause = _identifier(path, f"{field}", cause_text)
+        if not isinstance(effects, list):
+            raise SceneError(f"{path}: key '{field}' entry '{cause_text}' must be a list of effect ids, "
+                             f"got {effects!r}")
+        links.extend((cause, _identifier(path, f"{field}", effect)) for effect in effects)
+    return links
 
 
 @dataclass(frozen=True)
@@ -228,7 +240,7 @@ def found_only_reversed(scene: SceneLinks) -> bool:
 
 
 def v1_scene_scores(scene: SceneLinks) -> tuple[float, float, float]:
-    """(precision, recall, F1) of one scene by the SimCARS v1 evaluator (§6.2: per scene, directed).
+    """(precision, recall, F1) of one scene by the SimCARS v1 evaluator (per scene, directed).
 
     Effects of the head: tail → TP, the others FP; head without tail among its effects → FN; every effect of
     another cause → FP; no links from the head → FN. Precision is 0 when nothing was reported.
@@ -383,6 +395,7 @@ class Report:
     evaluations: tuple[Evaluation, ...]
     roc: dict[str, list[dict]] = field(default_factory=dict)
     best: dict[str, dict] = field(default_factory=dict)
+    not_results: tuple[Path, ...] = ()
 
     def to_json(self) -> dict:
         return {"field": self.field, "counting": self.counting,
@@ -391,8 +404,16 @@ class Report:
 
 def evaluate_paths(patterns: Sequence[str | os.PathLike], legacy: bool = False, field: str = "causal_links",
                    exclude: Iterable[str | os.PathLike] = ()) -> Report:
-    """Read, group and evaluate result files; ROC points (fallout, recall) and best λ by F1 per twin form."""
-    scenes = [read_scene_links(p, field) for p in result_paths(patterns, exclude)]
+    """Read, group and evaluate result files; ROC points (fallout, recall) and best λ by F1 per twin form.
+
+    JSON files that are no per-scene result (``is_scene_result``), e.g. an earlier ``--out`` report, are left out
+    and listed in ``not_results``; ConfigError when no result is left."""
+    paths = result_paths(patterns, exclude)
+    results = [p for p in paths if is_scene_result(p)]
+    if not results:
+        raise ConfigError(f"no scene result files among the {len(paths)} JSON files {[str(p) for p in paths]} "
+                          f"(a result has a 'scene_id')")
+    scenes = [read_scene_links(p, field) for p in results]
     evaluations = tuple(evaluate(members, legacy, label) for label, members in group_results(scenes))
     roc: dict[str, list[dict]] = {}
     best: dict[str, dict] = {}
@@ -405,7 +426,18 @@ def evaluate_paths(patterns: Sequence[str | os.PathLike], legacy: bool = False, 
         if current is None or evaluation.counts.f1 > current["f1_score"]:
             best[twin] = {"label": evaluation.label, "threshold": evaluation.threshold,
                           "f1_score": evaluation.counts.f1}
-    return Report(field, "legacy" if legacy else "clean", evaluations, roc, best)
+    return Report(field, "legacy" if legacy else "clean", evaluations, roc, best,
+                  tuple(p for p in paths if p not in results))
+
+
+def is_scene_result(path: Path) -> bool:
+    """False for a file holding valid JSON that is not an object with a ``scene_id`` (not a per-scene result);
+    True otherwise, so that ``read_scene_links`` reports what is wrong with a malformed one."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return True
+    return isinstance(data, dict) and "scene_id" in data
 
 
 def _number(value: float | None) -> str:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from simcars.envs.extraction import TimedAction
+from simcars.envs.world import TimedAction
 from simcars.replay import RoadMap
 
 from .graph import CausalGraph, Link
@@ -67,33 +67,26 @@ def describe_change(previous: TimedAction | None, current: TimedAction, road_map
     return {"speed": speed, "lane": _lane_move(previous, current, road_map), "value": float(current.speed)}
 
 
-def _cause_verb(change: dict) -> str:
-    if change["speed"] == "first":
-        return f"heading for {_speed(change['value'])}"
-    parts = []
-    if change["speed"] == "down":
-        parts.append("braking")
-    elif change["speed"] == "up":
-        parts.append("accelerating")
-    lane = change["lane"]
-    if lane in ("left", "right"):
-        parts.append(f"changing lane {lane}")
-    elif lane is not None:
-        parts.append(f"moving {lane}")
-    return " and ".join(parts) if parts else "keeping speed"
+#: How a cause's action is said, as "vehicle C braking caused ..." (``doing``) and as "had vehicle C not braked"
+#: (``done``): its first goal, speed down, speed up, lane change, move to a lane, and nothing of these.
+_CAUSE_WORDS = {
+    "doing": ("heading for {}", "braking", "accelerating", "changing lane {}", "moving {}", "keeping speed"),
+    "done": ("headed for {}", "braked", "accelerated", "changed lane {}", "moved {}", "kept its speed"),
+}
 
 
-def _undone(change: dict) -> str:
-    """What the cause did, as "had vehicle C not ..." says it."""
+def _cause_phrase(change: dict, form: str) -> str:
+    """What the cause did (``describe_change``'s ``change``) in the words of ``form`` (``_CAUSE_WORDS``)."""
+    first, down, up, change_lane, move, nothing = _CAUSE_WORDS[form]
     if change["speed"] == "first":
-        return f"headed for {_speed(change['value'])}"
-    parts = {"down": ["braked"], "up": ["accelerated"]}.get(change["speed"], [])
+        return first.format(_speed(change["value"]))
+    parts = {"down": [down], "up": [up]}.get(change["speed"], [])
     lane = change["lane"]
     if lane in ("left", "right"):
-        parts.append(f"changed lane {lane}")
+        parts.append(change_lane.format(lane))
     elif lane is not None:
-        parts.append(f"moved {lane}")
-    return " and ".join(parts) if parts else "kept its speed"
+        parts.append(move.format(lane))
+    return " and ".join(parts) if parts else nothing
 
 
 def _aim(action, other, frame_rate: float, first_frame: int) -> str:
@@ -136,8 +129,8 @@ def explain_link(cause_id: int, cause_actions: Sequence[TimedAction], cause_inde
     effect = effect_actions[effect_index]
     effect_change = describe_change(effect_actions[effect_index - 1] if effect_index > 0 else None, effect, road_map)
     seconds = (cause.start_frame - first_frame) / frame_rate
-    sentence = (f"vehicle {cause_id} {_cause_verb(cause_change)} at {seconds:.1f} s caused vehicle {effect_id} to "
-                f"{_effect_phrase(effect_change)}")
+    sentence = (f"vehicle {cause_id} {_cause_phrase(cause_change, 'doing')} at {seconds:.1f} s caused vehicle "
+                f"{effect_id} to {_effect_phrase(effect_change)}")
     metric = profile.dominant_metric if profile is not None else None
     if metric is not None:
         sentence += f", as vehicle {effect_id} prioritises {METRIC_PHRASES[metric]}"
@@ -145,8 +138,8 @@ def explain_link(cause_id: int, cause_actions: Sequence[TimedAction], cause_inde
         sentence += f", although no metric of vehicle {effect_id}'s learnt profile rewards its choice"
     if factual_best is not None and counterfactual_best is not None:
         clock = (frame_rate, first_frame)
-        sentence += (f"; had vehicle {cause_id} not {_undone(cause_change)}, vehicle {effect_id} would have aimed for "
-                     f"{_aim(counterfactual_best, factual_best, *clock)} instead of "
+        sentence += (f"; had vehicle {cause_id} not {_cause_phrase(cause_change, 'done')}, vehicle {effect_id} "
+                     f"would have aimed for {_aim(counterfactual_best, factual_best, *clock)} instead of "
                      f"{_aim(factual_best, counterfactual_best, *clock)}")
     return sentence
 

@@ -16,7 +16,8 @@ The planned paths come from re-simulating just that pair (``twin_paths``) in the
 vehicle replayed; the counterfactual world ``do(C, a_{k−1}, t_c, causing=True)``; the factual world C's record
 (asymmetric form; left out from t_a when C follows A in its lane, as the analysis's ``followers_yield``) or
 ``do(C, a_k, t_c, causing=True)`` with C's later actions (symmetric); at t_a ``do(A, best action of that world,
-t_a)`` with the analysis's right of way. matplotlib is imported only when a figure is drawn (``pip install 'simcars[render]'``).
+t_a)`` with the analysis's right of way. matplotlib is imported only when a figure is drawn
+(``pip install 'simcars[render]'``).
 """
 
 from __future__ import annotations
@@ -28,16 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from simcars.envs import BodyMode, World
-from simcars.envs.planner import METRICS
-from simcars.envs.recorded import tracks_in_window
-from simcars.envs.render import box_corners
-from simcars.replay import ConfigError, Recording, SceneError
-from simcars.replay.atomic import write_bytes_atomic
+from simcars.envs import box_corners
+from simcars.envs.world import METRICS, BodyMode, World, tracks_in_window
+from simcars.replay import ConfigError, Recording, SceneError, write_bytes_atomic
 
 from .explain import METRIC_PHRASES
 from .profiles import LearntProfile
-from .twins import kept_action, recorded_followers
+from .twin_pairs import kept_action, recorded_followers
 
 __all__ = ["AFFECTED_COLOUR", "BACKGROUND_COLOUR", "CAUSE_COLOUR", "LINE_STYLES", "TwinPaths", "figure_pngs",
            "profile_figure", "require_matplotlib", "save_figures", "twin_paths", "twin_world_figure"]

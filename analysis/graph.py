@@ -28,8 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simcars.envs import Action
-from simcars.envs.extraction import TimedAction
+from simcars.envs.world import Action, TimedAction
 from simcars.replay import SceneError
 
 __all__ = ["PUBLISHED_KEYS", "Vertex", "Link", "CausalGraph", "canonical"]

@@ -1,10 +1,10 @@
-"""Reward-profile learning (spec/method.md §6), the observed outcome of an action (§8.2) and the two distances of
-the method: the outcome distance d_o (§6.2) and the action distance d_a (§8.4).
+"""Reward-profile learning (docs/method.md, "Reward-profile learning"), the observed outcome of an action and the two
+distances of the method: the outcome distance d_o and the action distance d_a.
 
 For an affected action of agent A (start frame t_a, horizon H frames: until A's next action starts, or for A's last
 action until A's data end) every candidate of the planner's grid is simulated from the recorded state at t_a, all
 in ONE batched rollout (``envs.planner.simulate_candidates`` without a profile). The observed outcome comes from
-the data, read off a World in which every body stays RECORDED (``RecordedTimeline``):
+the data, read off a World in which every body stays RECORDED (``observed.RecordedTimeline``):
 
     fs  = u(t_a + H)                            recorded longitudinal speed (m/s)
     dh  = DH(t_a + H)                           recorded distance headway (m, ≤ 100)
@@ -12,25 +12,25 @@ the data, read off a World in which every body stays RECORDED (``RecordedTimelin
     mef = max_{t ∈ [t_a, t_a + H]} |F_env(t)|   drag + collisions of the recorded boxes (N; t_a included)
     action_done = true
 
-(The reference reads the last action's headway one step after the data end and so always gets 100, spec §12.8;
-we read the real value at the last frame.)
+(The reference reads the last action's headway one step after the data end and so always gets 100, docs/deviations.md,
+"Observed headway of the last action"; we read the real value at the last frame.)
 
-Targets and design (§6.1): y_i = exp(−d_o(o_obs, o_i)), X_i = [r0, r1, r2, r3, r4, 1] of candidate i's simulated
-outcome. Outcome distance (§6.2, the paper's α's):
+Targets and design (docs/method.md, "Least-squares fit"): y_i = exp(−d_o(o_obs, o_i)), X_i = [r0, r1, r2, r3, r4, 1] of
+candidate i's simulated outcome. Outcome distance (docs/method.md, "Outcome distance", the paper's α's):
 
     d_o = 0.1·sqrt( 100 (lt1 − lt2)² + ((fs1 − fs2)/(½(fs1 + fs2)))² + 0.1 (dh1/fs1 − dh2/fs2)²
                     + 0.01 (mef1 − mef2)² + 100 (ad1 − ad2)² )
 
-Guards of the reference's unguarded divisions (§12.20): the time headway dh/fs uses max(fs, 0.1 m/s) (a stopped or
-reversing car has the time headway of a car creeping at 0.1 m/s, instead of ±inf/NaN); the relative speed term is
-0 when both speeds are equal and +inf (target 0) when they differ but sum to 0. Rows whose features or target are
-still not finite are left out of the fit.
+Guards of the reference's unguarded divisions (docs/deviations.md, "Division guards"): the time headway dh/fs uses
+max(fs, 0.1 m/s) (a stopped or reversing car has the time headway of a car creeping at 0.1 m/s, instead of ±inf/NaN);
+the relative speed term is 0 when both speeds are equal and +inf (target 0) when they differ but sum to 0. Rows whose
+features or target are still not finite are left out of the fit.
 
-Solve (DESIGN.md "Fidelity": a deterministic solve instead of the reference's rank noise): columns r0..r4 that are
-constant over the rows are dropped (they duplicate the bias column), as are columns exactly equal to an earlier
-kept column (the first is kept); the dropped weights are 0; the rest is the minimum-norm least-squares solution
-(``numpy.linalg.lstsq``, SVD). On well-conditioned problems this equals the reference's Eigen column-pivoting QR
-to ~1e-12 (car 1 action 2 of the reference scene: ours and Eigen's agree to 1e-15 on its rows).
+Solve (docs/deviations.md, "Deterministic least squares": a deterministic solve instead of the reference's rank noise):
+columns r0..r4 that are constant over the rows are dropped (they duplicate the bias column), as are columns exactly
+equal to an earlier kept column (the first is kept); the dropped weights are 0; the rest is the minimum-norm
+least-squares solution (``numpy.linalg.lstsq``, SVD). On well-conditioned problems this equals the reference's Eigen
+column-pivoting QR to ~1e-12 (car 1 action 2 of the reference scene: ours and Eigen's agree to 1e-15 on its rows).
 In the degenerate cases the reference keeps collinear columns with weights of ±1e11..1e12 chosen by floating-point
 noise (``reward_learning_degenerate_cases_summary.txt``), and its rewards come out quantised to ~1e-4:
 - car 4 action 1: r1 ≡ r4 ≡ 1 (no car ahead, no collision among the 513 candidates) — Eigen: w_dh = 8.6e11,
@@ -38,14 +38,14 @@ noise (``reward_learning_degenerate_cases_summary.txt``), and its rewards come o
 - car 3 action 1: r4 ≡ 1 — Eigen: w_ef = 2.5e12, bias −2.5e12, and 15 m/s @ t0 + 5 s in reference lane 6.
 Our solve drops the constant columns and returns the normal-equation solution with their constant part in the bias
 (O(1) weights, e.g. car 4: w = (0.188, 0, −0.587, −0.812, 0), bias 0.968); on the reference's rows it picks the same
-speed goal and time in reference lane 2 for car 4 (as min-norm lstsq, spec §6.3) and lane 7 for car 3
-(``tests/test_profiles.py``).
+speed goal and time in reference lane 2 for car 4 (as min-norm lstsq) and lane 7 for car 3
+(``tests/analysis/test_profiles.py``).
 
-Action distance (§8.4, the paper's α_a = 0.1, α_vl = 10), goal times in seconds:
+Action distance (docs/method.md, "Action distance", the paper's α_a = 0.1, α_vl = 10), goal times in seconds:
 
     d_a = 0.1·sqrt( ((v1 − v2)/(½(v1 + v2)))² + (t_v1 − t_v2)² + (10 if L1 ≠ L2 else 0) + (t_L1 − t_L2)² )
 
-Both speeds 0 gives 0/0 = NaN, as in the reference (§12.10): such a pair never links, even at λ_a = 0.
+Both speeds 0 gives 0/0 = NaN, as in the reference: such a pair never links, even at λ_a = 0.
 """
 
 from __future__ import annotations
@@ -57,18 +57,26 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from simcars.envs import Action, BodyMode, World, WorldConfig
-from simcars.envs.environment import BodyGeometry, entry_forces, entry_headways
-from simcars.envs.lanes import LaneIndex
-from simcars.envs.recorded import recorded_states, tracks_in_window
-from simcars.envs.trig import Trig
-from simcars.envs.vehicles import body_params
-from simcars.envs.extraction import TimedAction
-from simcars.envs.planner import METRICS, Candidates, Plan, RewardProfile, first_best, rewards, simulate_candidates
+from simcars.envs.world import (
+    METRICS,
+    MIN_HEADWAY_SPEED,
+    Action,
+    Candidates,
+    Plan,
+    RewardProfile,
+    TimedAction,
+    World,
+    WorldConfig,
+    first_best,
+    rewards,
+    simulate_candidates,
+)
 from simcars.replay import ConfigError, Recording, SceneError
 
+from .observed import ObservedOutcome, RecordedTimeline
+
 __all__ = [
-    "COLUMNS", "LearntProfile", "ObservedOutcome", "RecordedTimeline", "action_distance", "design_matrix",
+    "COLUMNS", "LearntProfile", "action_distance", "design_matrix",
     "effective_action", "fit_profile", "learn_profile", "outcome_distance", "solve_profile", "action_horizon",
 ]
 
@@ -76,169 +84,16 @@ __all__ = [
 OUTCOME_FIELDS = ("lane_transitions", "final_speed", "dist_headway", "max_env_force", "action_done")
 #: Names of the design-matrix columns: the five metrics and the bias.
 COLUMNS = (*METRICS, "bias")
-#: Speed floor (m/s) of the time headway dh/fs in the outcome distance (guard of spec §12.20).
-MIN_HEADWAY_SPEED = 0.1
 #: Weights of the outcome distance terms (lane transitions, relative speed, time headway, max force, done).
 OUTCOME_WEIGHTS = (100.0, 1.0, 0.1, 0.01, 100.0)
 OUTCOME_SCALE = 0.1
 #: Action distance: overall scale α_a and the lane penalty α_vl.
 ACTION_SCALE = 0.1
 LANE_PENALTY = 10.0
-#: Speed (s) and steering (s) horizon floors of the controller (spec §4.2–4.3): earlier goal times are equivalent.
+#: Speed (s) and steering (s) horizon floors of the controller (docs/method.md, "Speed controller", "Steering
+#: controller"): earlier goal times are equivalent.
 SPEED_HORIZON_FLOOR_S = 1.0
 STEER_HORIZON_FLOOR_S = 5.0
-
-
-# ---------------------------------------------------------------------------------------------- observed outcome
-
-@dataclass(frozen=True)
-class ObservedOutcome:
-    """The outcome of a recorded action (§8.2): lane transitions, final longitudinal speed (m/s), distance headway
-    (m), max |F_env| (N), action done (always True for an observed action)."""
-
-    lane_transitions: int
-    final_speed: float
-    dist_headway: float
-    max_env_force: float
-    action_done: bool = True
-
-    def as_dict(self) -> dict[str, float | int | bool]:
-        return {"lane_transitions": int(self.lane_transitions), "final_speed": float(self.final_speed),
-                "dist_headway": float(self.dist_headway), "max_env_force": float(self.max_env_force),
-                "action_done": bool(self.action_done)}
-
-
-class RecordedTimeline:
-    """Per frame and body the recorded quantities of a World in which every body stays RECORDED: longitudinal speed
-    u (m/s), distance headway (m), |F_env| (N) and the lane transition LT at that frame, over frames
-    ``first_frame .. last_frame`` (arrays (T, N), NaN where a body is absent).
-
-    ``observed(body, t_a, H)`` is the observed outcome of §8.2 (module docstring). ``body_ids``: the World's bodies
-    (default every track recorded in the window); ``observed_ids``: the bodies whose quantities are kept (default
-    all of them) — their contacts and headways still involve every body.
-
-    ``method="vectorised"`` (default) evaluates the World's structural equations for a recorded body — drag and
-    contacts among the recorded boxes (``environment.environment`` with the World's contact model), headway, lane
-    containment and transitions (``LaneIndex``), u = v·d with the World's trigonometry — for every frame at once
-    (in chunks of frames); ``method="rollout"`` steps a one-world World through the window instead. Both give the
-    same numbers (``tests/test_profiles.py``); the vectorised form avoids ~1000 small steps per scene.
-    """
-
-    #: Pair elements (bodies² × frames) per chunk of the vectorised evaluation.
-    CHUNK_ELEMENTS = 2_000_000
-
-    def __init__(self, recording: Recording, first_frame: int, last_frame: int,
-                 body_ids: Sequence[int] | None = None, config: WorldConfig | None = None,
-                 method: str = "vectorised", observed_ids: Sequence[int] | None = None):
-        if method not in ("vectorised", "rollout"):
-            raise ConfigError(f"RecordedTimeline method must be 'vectorised' or 'rollout', got {method!r}")
-        config = WorldConfig() if config is None else config
-        first_rec, last_rec = recording.frame_range
-        first_frame, last_frame = max(int(first_frame), first_rec), min(int(last_frame), last_rec)
-        if last_frame < first_frame:
-            raise SceneError(f"empty timeline: frames {first_frame}..{last_frame}")
-        self.first_frame = first_frame
-        self.last_frame = last_frame
-        if method == "rollout":
-            self._rollout(recording, body_ids, config)
-            if observed_ids is not None:
-                keep = [self.body_ids.index(int(i)) for i in observed_ids]
-                self.body_ids = tuple(self.body_ids[k] for k in keep)
-                self.speed, self.headway, self.force, self.transition = (
-                    a[:, keep] for a in (self.speed, self.headway, self.force, self.transition))
-        else:
-            self._vectorised(recording, body_ids, observed_ids, config)
-        self._column = {b: n for n, b in enumerate(self.body_ids)}
-
-    def _rollout(self, recording, body_ids, config) -> None:
-        world = World.from_recording(recording, self.first_frame, body_ids, last_frame=self.last_frame,
-                                     config=config)
-        self.body_ids = tuple(int(i) for i in world.body_ids)
-        count = self.last_frame - self.first_frame + 1
-        shape = (count, world.num_bodies)
-        self.speed, self.headway, self.force = (np.full(shape, np.nan) for _ in range(3))
-        self.transition = np.zeros(shape, dtype=np.int64)
-        for row in range(count):
-            if row:
-                world.step()
-            state = world.state
-            present = world.modes[0] != BodyMode.ABSENT
-            self.speed[row] = np.where(present, world.longitudinal_speeds[0], np.nan)
-            self.headway[row] = np.where(present, state.headway[0], np.nan)
-            self.force[row] = np.where(present, np.hypot(state.env_fx[0], state.env_fy[0]), np.nan)
-            self.transition[row] = np.where(present, state.last_transition[0], 0)
-
-    def _vectorised(self, recording, body_ids, observed_ids, config) -> None:
-        first, last = self.first_frame, self.last_frame
-        if body_ids is None:
-            tracks = tracks_in_window(recording, first, last, config.continue_logs)
-        else:
-            tracks = [recording.track(int(i)) for i in body_ids]
-        if not tracks:
-            raise SceneError(f"no track of recording {recording.meta.recording_id} is recorded in frames "
-                             f"{first}..{last}")
-        ids = [t.id for t in tracks]
-        column = {b: n for n, b in enumerate(ids)}
-        chosen = ids if observed_ids is None else [int(i) for i in observed_ids]
-        missing = [i for i in chosen if i not in column]
-        if missing:
-            raise SceneError(f"timeline bodies {missing} are not recorded in frames {first}..{last}")
-        self.body_ids = tuple(chosen)
-        rows = np.array([column[i] for i in chosen], dtype=np.int64)
-        states = recorded_states(recording, tracks, first - 1, last, config.unwrap_heading,   # row 0: first − 1
-                                 config.continue_logs)
-        g = BodyGeometry.of(body_params(tracks, recording.meta.dataset))
-        trig = Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd")
-        lanes = LaneIndex(recording.road_map, config.follow_successors, config.reference_lane_projection)
-        dt = 1.0 / recording.meta.frame_rate
-        px, py, heading, vx, vy = (states.field(name) for name in ("px", "py", "heading", "vx", "vy"))
-        present, known = states.present, states.velocity_valid
-        cos_h, sin_h = trig.cos_sin(heading)
-        count = present.shape[0] - 1
-        mine = present[:, rows]
-        self.speed = np.where(mine, vx[:, rows] * cos_h[:, rows] + vy[:, rows] * sin_h[:, rows], np.nan)[1:]
-        self.headway = np.full((count, len(rows)), np.nan)
-        self.force = np.full((count, len(rows)), np.nan)
-        chunk = max(1, self.CHUNK_ELEMENTS // max(1, len(tracks) * len(rows)))
-        with np.errstate(all="ignore"):
-            for lo in range(1, count + 1, chunk):
-                frames = slice(lo, min(lo + chunk, count + 1))
-                count_here = frames.stop - frames.start
-                worlds, bodies = np.repeat(np.arange(count_here), len(rows)), np.tile(rows, count_here)
-                fx, fy, *_ = entry_forces(px[frames], py[frames], vx[frames], vy[frames], cos_h[frames],
-                                         sin_h[frames], present[frames], known[frames], worlds, bodies, g, dt,
-                                         config.exact_contact, config.contact_model)
-                headway = entry_headways(px[frames], py[frames], cos_h[frames], sin_h[frames], present[frames],
-                                         worlds, bodies, g)
-                fx, fy, headway = (a.reshape(count_here, len(rows)) for a in (fx, fy, headway))
-                out = slice(frames.start - 1, frames.stop - 1)
-                self.force[out] = np.where(mine[frames], np.hypot(fx, fy), np.nan)
-                self.headway[out] = np.where(mine[frames], headway, np.nan)
-            inside = lanes.contains(px[:, rows], py[:, rows]) & mine                       # (L, T + 1, R)
-            self.transition = np.where(mine[1:], lanes.transitions(inside[:, :-1], inside[:, 1:]), 0)
-
-    def column(self, body_id: int) -> int:
-        try:
-            return self._column[int(body_id)]
-        except KeyError:
-            raise SceneError(f"body {body_id} is not in the recorded timeline; bodies are {list(self.body_ids)}") \
-                from None
-
-    def observed(self, body_id: int, start_frame: int, horizon: int) -> ObservedOutcome:
-        """Observed outcome of the action of ``body_id`` from ``start_frame`` over ``horizon`` frames (§8.2)."""
-        end = start_frame + horizon
-        if start_frame < self.first_frame or end > self.last_frame or horizon < 1:
-            raise SceneError(f"observation frames {start_frame}..{end} of body {body_id} are outside the timeline "
-                             f"{self.first_frame}..{self.last_frame} (or the horizon {horizon} is < 1)")
-        column = self.column(body_id)
-        lo, hi = start_frame - self.first_frame, end - self.first_frame
-        force = self.force[lo:hi + 1, column]
-        return ObservedOutcome(
-            lane_transitions=int(self.transition[lo + 1:hi + 1, column].sum()),
-            final_speed=float(self.speed[hi, column]),
-            dist_headway=float(self.headway[hi, column]),
-            max_env_force=float(np.nanmax(force)) if np.isfinite(force).any() else math.nan,
-            action_done=True)
 
 
 def action_horizon(recording: Recording, body_id: int, actions: Sequence[TimedAction], index: int,
@@ -277,7 +132,7 @@ def _outcome_fields(outcome):
 
 
 def action_distance(a: Action, b: Action, frame_rate: float = 25.0) -> np.ndarray:
-    """d_a (§8.4) between actions ``a`` and ``b`` (fields broadcast; goal frames converted to seconds with
+    """d_a between actions ``a`` and ``b`` (fields broadcast; goal frames converted to seconds with
     ``frame_rate``). Both speeds 0 → NaN (the reference's 0/0)."""
     v1, v2 = np.asarray(a.speed, dtype=np.float64), np.asarray(b.speed, dtype=np.float64)
     tv = (np.asarray(a.speed_frame, dtype=np.float64) - np.asarray(b.speed_frame, dtype=np.float64)) / frame_rate
@@ -292,7 +147,7 @@ def action_distance(a: Action, b: Action, frame_rate: float = 25.0) -> np.ndarra
 
 def effective_action(action: Action | TimedAction, frame: int, frame_rate: float = 25.0) -> Action:
     """The same controller input in the planner's canonical form at planning ``frame``: goal times before the
-    controller's horizon floors change nothing (speed: ≤ frame + 1 s; lane: ≤ frame + 5 s, spec §4.2–4.5), so they
+    controller's horizon floors change nothing (speed: ≤ frame + 1 s; lane: ≤ frame + 5 s), so they
     become ``frame`` — as the candidates' first goal-time option. Used to compare an observed action (whose lane-goal
     time is usually far in the past) with candidates."""
     if isinstance(action, TimedAction):
@@ -307,7 +162,7 @@ def effective_action(action: Action | TimedAction, frame: int, frame_rate: float
 # ---------------------------------------------------------------------------------------------- design and solve
 
 def design_matrix(features: np.ndarray, outcome, observed) -> tuple[np.ndarray, np.ndarray]:
-    """(X, y) of §6.1: X (K, 6) = [r0..r4, 1] from ``features`` (K, 5); y (K,) = exp(−d_o(observed, outcome_i))
+    """(X, y) of the fit: X (K, 6) = [r0..r4, 1] from ``features`` (K, 5); y (K,) = exp(−d_o(observed, outcome_i))
     for the candidates' simulated ``outcome`` (fields (K,))."""
     features = np.asarray(features, dtype=np.float64)
     if features.ndim != 2 or features.shape[1] != 5:

@@ -27,14 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from simcars.envs import Action, World, WorldConfig
-from simcars.envs.env_config import EnvConfig
-from simcars.envs.extraction import ExtractionParams, extract_actions
-from simcars.envs.render import ROLE_COLOURS, Renderer
-from simcars.replay import ConfigError, Recording, SceneError
-from simcars.replay.atomic import atomic_paths
+from simcars.envs import ROLE_COLOURS, EnvConfig, Renderer
+from simcars.envs.world import Action, ExtractionParams, World, WorldConfig, extract_actions
+from simcars.replay import ConfigError, Recording, SceneError, atomic_paths
 
-from .twins import kept_action
+from .twin_pairs import kept_action
 
 __all__ = ["Counterfactual", "OVERLAY_ALPHA", "recording_window", "render_video", "video_frames", "write_video"]
 

@@ -1,23 +1,22 @@
-"""The SCM world: batched vehicle dynamics and control of recorded traffic, cloning and interventions; and the
-Gymnasium / PettingZoo environments over it.
+"""Gymnasium / PettingZoo environments over recorded traffic, and the SCM world they run on.
 
-``World.from_recording(recording, frame)`` → ``world.clone(n)`` → ``world.do(body, Action(...), frame)`` →
-``world.rollout(frames)`` → ``Outcome``. Modules: ``vehicles`` (constants), ``recorded`` (recorded states),
-``dynamics`` (FWD bicycle, drag, integration), ``contacts`` (boxes, contact forces, headway), ``environment``
-(per-body sums), ``controller`` (action → torque and steer), ``lanes`` (lane index), ``world``, ``scm`` (the
-structural equations as a graph), ``planner`` (the paper's planner), ``extraction`` (actions of a log).
-
-Environments: ``parallel_env(...)`` (PettingZoo, ``pettingzoo_env``) and the Gymnasium ids ``SimCARS-highD-v0``,
-``SimCARS-inD-v0``, ``SimCARS-exiD-v0`` (``gym_env``), registered on import; options in ``env_config``
-(``default_config()``), data in ``env_data``, ``actions``, ``observations``, ``rewards``, ``background``,
-``render``. Gymnasium and PettingZoo are needed only for the environments.
+The world (``simcars.envs.world``: ``World``, ``WorldConfig``, ``Action``, ``BodyMode``, ``Outcome``, ``WorldState``,
+re-exported here) holds the vehicles' structural causal model. On it, the RL API: ``parallel_env(...)``
+(PettingZoo, ``pettingzoo_env``) and the Gymnasium ids ``SimCARS-highD-v0``, ``SimCARS-inD-v0``,
+``SimCARS-exiD-v0`` (``gym_env``), registered on import; options in ``env_config`` (``EnvConfig``,
+``default_config()``), data in ``env_data``, ``actions`` (``GoalAction`` …), ``observations``, ``rewards``,
+``background``, ``render`` (``Renderer``). Gymnasium and PettingZoo are needed only for the environments, which
+load on first use.
 """
 
-from .state import Action, BodyMode, Outcome, WorldState
-from .world import World, WorldConfig
+from .world import Action, BodyMode, Outcome, World, WorldConfig, WorldState
 
-__all__ = ["Action", "BodyMode", "Outcome", "World", "WorldConfig", "WorldState",
-           "GYM_IDS", "SimCARSEnv", "SimCARSParallelEnv", "EnvSnapshot", "default_config", "parallel_env"]
+#: Name → module of the names that load on first use (the environments import Gymnasium / PettingZoo).
+_LAZY = {"SimCARSParallelEnv": "pettingzoo_env", "EnvSnapshot": "pettingzoo_env", "parallel_env": "pettingzoo_env",
+         "SimCARSEnv": "gym_env", "default_config": "env_config", "EnvConfig": "env_config",
+         "GoalAction": "actions", "Renderer": "render", "ROLE_COLOURS": "render", "box_corners": "render"}
+
+__all__ = ["Action", "BodyMode", "Outcome", "World", "WorldConfig", "WorldState", "GYM_IDS", *_LAZY]
 
 #: Gymnasium id → dataset of the built-in environments.
 GYM_IDS = {"SimCARS-highD-v0": "highd", "SimCARS-inD-v0": "ind", "SimCARS-exiD-v0": "exid"}
@@ -37,17 +36,9 @@ _register()
 
 
 def __getattr__(name: str):
-    """The environment classes load lazily (they import Gymnasium / PettingZoo)."""
-    if name in ("SimCARSParallelEnv", "EnvSnapshot", "parallel_env"):
-        from . import pettingzoo_env
+    """The names of ``_LAZY``, imported from their module on first use."""
+    if name in _LAZY:
+        import importlib
 
-        return getattr(pettingzoo_env, name)
-    if name == "SimCARSEnv":
-        from .gym_env import SimCARSEnv
-
-        return SimCARSEnv
-    if name == "default_config":
-        from .env_config import default_config
-
-        return default_config
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
     raise AttributeError(f"module 'simcars.envs' has no attribute {name!r}")

@@ -3,13 +3,13 @@ controller input of the World, held for one decision interval.
 
 ``goal`` — a speed goal index × a lane change {0: left, 1: keep, 2: right} (``Discrete(n·3)``: index = speed
 index·3 + lane change, or ``MultiDiscrete([n, 3])``). At decision frame b the agent's controller gets the Action
-(speed goal ``speed_goals[i]`` m/s by b + ``goal_time``, lane goal L by the same time) of spec §4, which the World
-executes for every frame of the interval (``World.do_many``). L is relative to the agent's current goal lane
-(highway-env's target-lane rule, so "keep" during a lane change does not undo it; ``update_lane_goals``): the lane
-containing the centre at the agent's first decision; kept while the centre is on its carriageway; replaced by the
-lane containing the centre once the car has moved on along successors (lanelet maps); then "left" / "right" take
-its left / right neighbour where one exists. At a fork the controller follows the successor chain nearest its
-look-ahead point (``lanes.LaneIndex``): the goal action has no "turn" choice.
+(speed goal ``speed_goals[i]`` m/s by b + ``goal_time``, lane goal L by the same time; docs/method.md, "The
+controller"), which the World executes for every frame of the interval (``World.do_many``). L is relative to the agent's
+current goal lane (highway-env's target-lane rule, so "keep" during a lane change does not undo it;
+``update_lane_goals``): the lane containing the centre at the agent's first decision; kept while the centre is on its
+carriageway; replaced by the lane containing the centre once the car has moved on along successors (lanelet maps); then
+"left" / "right" take its left / right neighbour where one exists. At a fork the controller follows the successor chain
+nearest its look-ahead point (``lanes.LaneIndex``): the goal action has no "turn" choice.
 
 ``continuous`` — (torque, steer) in [-1, 1]²: motor torque = torque·3260 N·m and steering angle = steer·0.616 rad
 (the controller's clamps), applied directly in every frame of the interval (``World.step(torque=, steer=)``). The
@@ -30,8 +30,7 @@ from gymnasium import spaces
 
 from simcars.replay import ConfigError
 
-from .controller import MAX_STEER, MAX_TORQUE
-from .lanes import LaneIndex
+from .world import MAX_STEER, MAX_TORQUE, LaneIndex
 
 __all__ = ["ContinuousAction", "GoalAction", "LANE_CHANGES", "action_type", "update_lane_goals"]
 
@@ -56,7 +55,8 @@ class GoalAction:
         return spaces.Discrete(n * len(LANE_CHANGES))
 
     def encode(self, speed_index: int, change: int = KEEP):
-        """The action value for speed goal index ``speed_index`` and lane change ``change`` (0 left, 1 keep, 2 right)."""
+        """The action value for speed goal index ``speed_index`` and lane change ``change`` (0 left, 1 keep,
+        2 right)."""
         if self.goal_space == "multidiscrete":
             return np.array([speed_index, change], dtype=np.int64)
         return int(speed_index) * len(LANE_CHANGES) + int(change)

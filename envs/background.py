@@ -6,9 +6,9 @@
                extracted from its log (``extraction.extract_actions``, the paper's parameters by default): at each
                extracted action's start frame its controller gets that action. Vehicles whose actions cannot be
                extracted (too short, on no lane) and non-vehicles (pedestrians, bicycles) replay their logs.
-``reactive`` — the paper's greedy planner (§5: candidates, outcome rollouts, reward metrics, first strict argmax;
-               as ``planner.simulate_candidates``) re-plans, at every decision step, the background vehicles
-               within ``reactive_radius`` m of a live agent: their candidate actions are simulated for
+``reactive`` — the paper's greedy planner (docs/method.md, "The planner": candidates, outcome rollouts, reward metrics,
+               first strict argmax; as ``planner.simulate_candidates``) re-plans, at every decision step, the background
+               vehicles within ``reactive_radius`` m of a live agent: their candidate actions are simulated for
                ``reactive_horizon`` s and each executes its best under ``reactive_profile`` until the next
                decision. Other background vehicles replay their logs (a vehicle once planned stays simulated
                and holds its last plan while no agent is near).
@@ -18,8 +18,9 @@ multi-second horizons): (1) only vehicles near agents are planned; (2) all of th
 rollout of a sub-world holding the planned vehicles and the bodies within ``reactive_context`` m of them
 (``World.subset``), cloned once per candidate of every planned vehicle, so a rollout costs the nearby bodies, not
 the whole window's; (3) oncoming bodies (heading more than 120° from the agent's / the planned vehicle's) are left
-out of both sets (on a motorway: the other carriageway); (4) by default ``reactive_candidates="nearby"``: speed goals of the paper's grid within 5 m/s of the
-current speed, one goal time (+2.5 s) and every lane option (≈ 5 × 3 = 15 candidates instead of 342–513);
+out of both sets (on a motorway: the other carriageway); (4) by default ``reactive_candidates="nearby"``: speed
+goals of the paper's grid within 5 m/s of the current speed, one goal time (+2.5 s) and every lane option
+(≈ 5 × 3 = 15 candidates instead of 342–513);
 "full" gives the paper's grid. In the planner's rollouts the other bodies keep their current actions (agents
 with continuous actions their "keep speed and lane" goal) and recorded bodies follow their logs, as in the paper.
 
@@ -35,9 +36,20 @@ import numpy as np
 from simcars.replay import ConfigError, SceneError
 
 from .env_data import is_vehicle
-from .planner import (SPEED_GOALS, Candidates, candidate_grid, first_best, lane_options, reward_features,
-                      rewards)
-from .state import INT, REAL, Action, BodyMode, Outcome
+from .world import (
+    INT,
+    REAL,
+    SPEED_GOALS,
+    Action,
+    BodyMode,
+    Candidates,
+    Outcome,
+    candidate_grid,
+    first_best,
+    lane_options,
+    reward_features,
+    rewards,
+)
 
 __all__ = ["Background", "ReactiveBackground", "TrackBackground", "make_background"]
 
@@ -100,7 +112,7 @@ _EXTRACTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def extracted_actions(recording, track_id: int, params):
     """The extracted actions (``extraction.TimedAction``) of a track (cached per recording and parameters), None
     if they cannot be extracted."""
-    from .extraction import extract_actions
+    from .world import extract_actions
 
     cache = _EXTRACTED.setdefault(recording, {})
     key = (track_id, params)
@@ -118,7 +130,7 @@ class TrackBackground(Background):
     name = "track"
 
     def __init__(self, world, columns, frames, params=None):
-        from .extraction import ExtractionParams
+        from .world import ExtractionParams
 
         super().__init__(world, columns)
         params = params or ExtractionParams()
@@ -236,7 +248,7 @@ class ReactiveBackground(Background):
         every body within ``reactive_context`` of one of them) cloned once per candidate of every planned vehicle;
         in the worlds of vehicle v's candidates v executes them (``World.do``; its outcome accumulators restart at
         the planning frame, as in ``planner.simulate_candidates``) while every other body keeps its current action
-        or log. Scores: ``planner.reward_features`` under the profile, first strict argmax (spec §5.4)."""
+        or log. Scores: ``planner.reward_features`` under the profile, first strict argmax."""
         context[planned] = True
         order = planned + [int(c) for c in np.nonzero(context)[0] if int(c) not in set(planned)]
         local = world.subset([int(world.body_ids[c]) for c in order])
@@ -276,7 +288,8 @@ class ReactiveBackground(Background):
         mode = it[_MODE, candidates]
         simulated = (mode == BodyMode.CONTROLLED) & (it[_START, candidates] <= frame)
         first, last = self.lives[candidates].T
-        startable = (mode == BodyMode.RECORDED) & (first < frame) & (frame < last) & (frame <= world.recorded.last_frame)
+        startable = ((mode == BodyMode.RECORDED) & (first < frame) & (frame < last)
+                     & (frame <= world.recorded.last_frame))
         return candidates[near & (simulated | startable)]
 
     def _candidates(self, frame: int, options, speed: float) -> Candidates:

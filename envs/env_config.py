@@ -10,17 +10,16 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from simcars.replay import DATASETS, ConfigError, Recording
 
-from .planner import SPEED_GOALS, RewardProfile
 from .rewards import DEFAULT_REWARD_PROFILE, coerce_profile
-from .world import WorldConfig
+from .world import SPEED_GOALS, RewardProfile, WorldConfig
 
 __all__ = ["EnvConfig", "OPTION_DOCS", "default_config", "make_config"]
 
@@ -31,121 +30,8 @@ AGENT_MODES = ("controlled", "replay")
 BACKGROUNDS = ("replay", "track", "reactive")
 REACTIVE_CANDIDATES = ("nearby", "full")
 
-#: What every option means (and its unit); the defaults are the fields of ``EnvConfig``.
-OPTION_DOCS: dict[str, str] = {
-    "dataset": "highd | ind | exid (built-in synthetic data) or round | unid (with data_dir)",
-    "data_dir": "directory of real recordings in the dataset's format; None: the built-in synthetic recording",
-    "recording": "recording id or file prefix in data_dir, or a replay.Recording; None: the first recording",
-    "window": "parallel env: (first, last) frame of the episode (inclusive); None: `duration` s from the first frame",
-    "duration": "episode length (s) when `window` is None (Gymnasium: from the ego's first frame)",
-    "agents": "parallel env: 'all' vehicles of the window, 'scene' (the vehicles of a convoy scene), or track ids",
-    "scene": "agents='scene': a scene meta JSON (trimmed recording beside it); None: the first built-in highD scene",
-    "agent_mode": "'controlled' (agents drive by their actions) or 'replay' (agents follow their logs)",
-    "ego_id": "Gymnasium: track id of the ego vehicle; None: chosen by the reset seed among eligible vehicles",
-    "background": "non-agent vehicles: 'replay' (log), 'track' (simulated, tracking the log's extracted actions), "
-                  "'reactive' (the paper's planner re-planning near the agents every decision step)",
-    "decision_interval": "time between decisions (s); a whole number of frames (0.2 s = 5 frames at 25 Hz)",
-    "action_type": "'goal' (speed goal index x lane change, executed by the controller) or 'continuous' "
-                   "(normalised motor torque and steering angle in [-1, 1])",
-    "speed_goals": "speed goals (m/s) of the goal action, indexed by the action",
-    "goal_time": "time (s) after a decision by which the speed goal is to be reached",
-    "goal_space": "goal action space: 'discrete' (index = speed index * 3 + lane change) or 'multidiscrete'",
-    "observation_type": "'kinematics': ego block + K nearest neighbours, ego-centred, normalised (see observations)",
-    "neighbours": "K, the number of neighbours observed",
-    "observation_range": "neighbours farther than this (m) are not observed",
-    "reward_profile": "reward weights of every agent: a RewardProfile, {metric: weight, 'bias': b} or 5 weights",
-    "reward_profiles": "per-agent reward profiles {track id: profile} (e.g. fitted by simcars.analysis)",
-    "crash_force": "a controlled agent whose |F_env| exceeds this (N) within a decision interval has crashed",
-    "terminate_off_road": "a controlled agent whose centre is on no lane at a decision step has left the road",
-    "world_config": "the World's WorldConfig (or a dict of its fields); None: WorldConfig()",
-    "extraction": "ExtractionParams of the 'track' background (or a dict); None: the paper's parameters",
-    "reactive_profile": "reward profile of the 'reactive' background's planner",
-    "reactive_radius": "'reactive': background vehicles within this distance (m) of an agent are re-planned",
-    "reactive_context": "'reactive': bodies within this distance (m) of a planned vehicle take part in its rollouts",
-    "reactive_horizon": "'reactive': planning horizon (s)",
-    "reactive_candidates": "'reactive': 'nearby' (speed goals within 5 m/s of the current speed, goal time "
-                           "+2.5 s, every lane option) or 'full' (the paper's grid of spec §5.1)",
-    "render_size": "(width, height) of rendered frames (pixels)",
-    "render_scale": "pixels per metre; None: fit the whole map (or 4 px/m when following a vehicle)",
-    "render_follow": "None: the whole map; 'ego': centred on the ego / first live agent; or a track id",
-}
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """The validated options (see ``OPTION_DOCS``)."""
-
-    dataset: str = "highd"
-    data_dir: str | None = None
-    recording: Any = None
-    window: tuple[int, int] | None = None
-    duration: float = 20.0
-    agents: Any = "all"
-    scene: str | None = None
-    agent_mode: str = "controlled"
-    ego_id: int | None = None
-    background: str = "replay"
-    decision_interval: float = 0.2
-    action_type: str = "goal"
-    speed_goals: tuple[float, ...] = tuple(float(v) for v in SPEED_GOALS)
-    goal_time: float = 2.5
-    goal_space: str = "discrete"
-    observation_type: str = "kinematics"
-    neighbours: int = 6
-    observation_range: float = 100.0
-    reward_profile: RewardProfile = DEFAULT_REWARD_PROFILE
-    reward_profiles: Mapping[int, RewardProfile] | None = None
-    crash_force: float = 2000.0
-    terminate_off_road: bool = True
-    world_config: WorldConfig | None = None
-    extraction: Any = None
-    reactive_profile: RewardProfile = DEFAULT_REWARD_PROFILE
-    reactive_radius: float = 50.0
-    reactive_context: float = 60.0
-    reactive_horizon: float = 2.5
-    reactive_candidates: str = "nearby"
-    render_size: tuple[int, int] = (800, 400)
-    render_scale: float | None = None
-    render_follow: Any = None
-
-    def decision_frames(self, frame_rate: float) -> int:
-        """The decision interval in frames; ConfigError if it is not a whole, positive number of frames."""
-        value = self.decision_interval * frame_rate
-        frames = round(value)
-        if frames < 1 or abs(value - frames) > 1e-6:
-            raise ConfigError(f"decision_interval = {self.decision_interval} s is not a whole number of frames at "
-                              f"{frame_rate:g} Hz; use e.g. {max(frames, 1) / frame_rate:g} s")
-        return int(frames)
-
-
-#: Options only one kind of environment takes.
-PARALLEL_ONLY = ("window", "agents", "scene", "agent_mode")
-GYM_ONLY = ("ego_id",)
-
-
-def option_names(kind: str) -> tuple[str, ...]:
-    """Names of the options of ``kind`` ('parallel' or 'gym')."""
-    excluded = GYM_ONLY if kind == "parallel" else PARALLEL_ONLY
-    return tuple(f.name for f in fields(EnvConfig) if f.name not in excluded)
-
-
-def default_config(kind: str = "gym") -> dict[str, Any]:
-    """Every option of the ``kind`` environment ('gym' or 'parallel') with its default value."""
-    if kind not in ("gym", "parallel"):
-        raise ConfigError(f"kind must be 'gym' or 'parallel', got {kind!r}")
-    defaults = EnvConfig()
-    result = {name: getattr(defaults, name) for name in option_names(kind)}
-    result["world_config"] = WorldConfig()
-    from .extraction import ExtractionParams
-
-    result["extraction"] = ExtractionParams()
-    result["reward_profiles"] = {}
-    if kind == "gym":
-        result["render_follow"] = "ego"
-    return result
-
-
-# ---------------------------------------------------------------------------------------------- validation
+# ---------------------------------------------------------------------------------------------- checks
+# Each check takes (key, value) and returns the validated value or raises ConfigError naming the key.
 
 def _choice(key: str, value, choices) -> str:
     if not isinstance(value, str) or value not in choices:
@@ -176,60 +62,72 @@ def _integer(key: str, value, minimum: int | None = None, allow_none: bool = Fal
     return value
 
 
+def _one_of(choices) -> Callable[[str, Any], str]:
+    return lambda key, value: _choice(key, value, choices)
+
+
+def _positive(key: str, value) -> float:
+    return _number(key, value, minimum=0.0, strict=True)
+
+
+def _non_negative(key: str, value) -> float:
+    return _number(key, value, minimum=0.0)
+
+
 def _bool(key: str, value) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise ConfigError(f"option {key!r} must be True or False, got {value!r}")
     return bool(value)
 
 
-def _window(value):
+def _window(key: str, value):
     if value is None:
         return None
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
-        raise ConfigError(f"option 'window' must be a (first, last) pair of frames, got {value!r}")
-    first, last = (_integer("window", v) for v in value)
+        raise ConfigError(f"option {key!r} must be a (first, last) pair of frames, got {value!r}")
+    first, last = (_integer(key, v) for v in value)
     if last <= first:
-        raise ConfigError(f"option 'window' must have last > first, got {value!r}")
+        raise ConfigError(f"option {key!r} must have last > first, got {value!r}")
     return (first, last)
 
 
-def _agents(value):
+def _agents(key: str, value):
     if isinstance(value, str):
-        return _choice("agents", value, ("all", "scene"))
+        return _choice(key, value, ("all", "scene"))
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         return (int(value),)
     if not isinstance(value, Sequence) or not value:
-        raise ConfigError(f"option 'agents' must be 'all', 'scene' or a non-empty list of track ids, got {value!r}")
-    ids = tuple(_integer("agents", v) for v in value)
+        raise ConfigError(f"option {key!r} must be 'all', 'scene' or a non-empty list of track ids, got {value!r}")
+    ids = tuple(_integer(key, v) for v in value)
     if len(set(ids)) != len(ids):
-        raise ConfigError(f"option 'agents' lists a track id twice: {list(ids)}")
+        raise ConfigError(f"option {key!r} lists a track id twice: {list(ids)}")
     return ids
 
 
-def _speed_goals(value):
+def _speed_goals(key: str, value):
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) == 0:
-        raise ConfigError(f"option 'speed_goals' must be a non-empty list of speeds (m/s), got {value!r}")
-    goals = tuple(_number("speed_goals", v, minimum=0.0) for v in value)
+        raise ConfigError(f"option {key!r} must be a non-empty list of speeds (m/s), got {value!r}")
+    goals = tuple(_number(key, v, minimum=0.0) for v in value)
     return goals
 
 
-def _size(value):
+def _size(key: str, value):
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
-        raise ConfigError(f"option 'render_size' must be (width, height) in pixels, got {value!r}")
-    width, height = (_integer("render_size", v, minimum=16) for v in value)
+        raise ConfigError(f"option {key!r} must be (width, height) in pixels, got {value!r}")
+    width, height = (_integer(key, v, minimum=16) for v in value)
     return (width, height)
 
 
-def _world_config(value):
+def _world_config(key: str, value):
     if value is None or isinstance(value, WorldConfig):
         return value
     if isinstance(value, Mapping):
         return WorldConfig().replace(**value)
-    raise ConfigError(f"option 'world_config' must be a WorldConfig or a dict of its fields, got {value!r}")
+    raise ConfigError(f"option {key!r} must be a WorldConfig or a dict of its fields, got {value!r}")
 
 
-def _extraction(value):
-    from .extraction import ExtractionParams
+def _extraction(key: str, value):
+    from .world import ExtractionParams
 
     if value is None or isinstance(value, ExtractionParams):
         return value
@@ -237,21 +135,25 @@ def _extraction(value):
         known = {f.name for f in fields(ExtractionParams)}
         unknown = sorted(set(value) - known)
         if unknown:
-            raise ConfigError(f"option 'extraction': unknown field(s) {unknown}; fields are {sorted(known)}")
+            raise ConfigError(f"option {key!r}: unknown field(s) {unknown}; fields are {sorted(known)}")
         return ExtractionParams(**value)
-    raise ConfigError(f"option 'extraction' must be ExtractionParams or a dict of its fields, got {value!r}")
+    raise ConfigError(f"option {key!r} must be ExtractionParams or a dict of its fields, got {value!r}")
 
 
-def _profiles(value):
+def _profile(key: str, value) -> RewardProfile:
+    return coerce_profile(value, key)
+
+
+def _profiles(key: str, value):
     if value is None:
         return None
     if not isinstance(value, Mapping):
-        raise ConfigError(f"option 'reward_profiles' must be a dict {{track id: profile}}, got {value!r}")
+        raise ConfigError(f"option {key!r} must be a dict {{track id: profile}}, got {value!r}")
     result = {}
-    for key, profile in value.items():
-        track = _integer("reward_profiles", int(key[len("vehicle_"):]) if isinstance(key, str)
-                         and key.startswith("vehicle_") and key[len("vehicle_"):].isdigit() else key)
-        result[track] = coerce_profile(profile, f"reward_profiles[{key!r}]")
+    for name, profile in value.items():
+        track = _integer(key, int(name[len("vehicle_"):]) if isinstance(name, str)
+                         and name.startswith("vehicle_") and name[len("vehicle_"):].isdigit() else name)
+        result[track] = coerce_profile(profile, f"{key}[{name!r}]")
     return result
 
 
@@ -263,56 +165,144 @@ def _path(key: str, value):
     return os.fspath(value)
 
 
-def _recording(value):
+def _recording(key: str, value):
     if value is None or isinstance(value, Recording):
         return value
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         return int(value)
     if isinstance(value, str) and value:
         return value
-    raise ConfigError(f"option 'recording' must be a recording id, a file prefix or a Recording, got {value!r}")
+    raise ConfigError(f"option {key!r} must be a recording id, a file prefix or a Recording, got {value!r}")
 
 
-def _follow(value):
+def _follow(key: str, value):
     if value is None or value == "ego":
         return value
-    return _integer("render_follow", value)
+    return _integer(key, value)
 
 
-_VALIDATORS = {
-    "dataset": lambda v: _choice("dataset", v, DATASETS),
-    "data_dir": lambda v: _path("data_dir", v),
-    "recording": _recording,
-    "window": _window,
-    "duration": lambda v: _number("duration", v, minimum=0.0, strict=True),
-    "agents": _agents,
-    "scene": lambda v: _path("scene", v),
-    "agent_mode": lambda v: _choice("agent_mode", v, AGENT_MODES),
-    "ego_id": lambda v: _integer("ego_id", v, allow_none=True),
-    "background": lambda v: _choice("background", v, BACKGROUNDS),
-    "decision_interval": lambda v: _number("decision_interval", v, minimum=0.0, strict=True),
-    "action_type": lambda v: _choice("action_type", v, ACTION_TYPES),
-    "speed_goals": _speed_goals,
-    "goal_time": lambda v: _number("goal_time", v, minimum=0.0),
-    "goal_space": lambda v: _choice("goal_space", v, GOAL_SPACES),
-    "observation_type": lambda v: _choice("observation_type", v, OBSERVATION_TYPES),
-    "neighbours": lambda v: _integer("neighbours", v, minimum=0),
-    "observation_range": lambda v: _number("observation_range", v, minimum=0.0, strict=True),
-    "reward_profile": lambda v: coerce_profile(v, "reward_profile"),
-    "reward_profiles": _profiles,
-    "crash_force": lambda v: _number("crash_force", v, minimum=0.0, strict=True),
-    "terminate_off_road": lambda v: _bool("terminate_off_road", v),
-    "world_config": _world_config,
-    "extraction": _extraction,
-    "reactive_profile": lambda v: coerce_profile(v, "reactive_profile"),
-    "reactive_radius": lambda v: _number("reactive_radius", v, minimum=0.0),
-    "reactive_context": lambda v: _number("reactive_context", v, minimum=0.0),
-    "reactive_horizon": lambda v: _number("reactive_horizon", v, minimum=0.0, strict=True),
-    "reactive_candidates": lambda v: _choice("reactive_candidates", v, REACTIVE_CANDIDATES),
-    "render_size": _size,
-    "render_scale": lambda v: _number("render_scale", v, minimum=0.0, strict=True, allow_none=True),
-    "render_follow": _follow,
-}
+def option(default, check: Callable[[str, Any], Any], doc: str):
+    """A field of EnvConfig: its default, its check and what it means (and its unit) — each option written once."""
+    return field(default=default, metadata={"check": check, "doc": doc})
+
+
+# ---------------------------------------------------------------------------------------------- the options
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The validated options: name, type, default, check and meaning of each (``OPTION_DOCS``)."""
+
+    dataset: str = option("highd", _one_of(DATASETS),
+                          "highd | ind | exid (built-in synthetic data) or round | unid (with data_dir)")
+    data_dir: str | None = option(None, _path, "directory of real recordings in the dataset's format; None: the "
+                                               "built-in synthetic recording")
+    recording: Any = option(None, _recording, "recording id or file prefix in data_dir, or a replay.Recording; "
+                                              "None: the first recording")
+    window: tuple[int, int] | None = option(None, _window, "parallel env: (first, last) frame of the episode "
+                                                           "(inclusive); None: `duration` s from the first frame")
+    duration: float = option(20.0, _positive, "episode length (s) when `window` is None (Gymnasium: from the ego's "
+                                              "first frame)")
+    agents: Any = option("all", _agents, "parallel env: 'all' vehicles of the window, 'scene' (the vehicles of a "
+                                         "convoy scene), or track ids")
+    scene: str | None = option(None, _path, "agents='scene': a scene meta JSON (trimmed recording beside it); None: "
+                                            "the first built-in highD scene")
+    agent_mode: str = option("controlled", _one_of(AGENT_MODES), "'controlled' (agents drive by their actions) or "
+                                                                 "'replay' (agents follow their logs)")
+    ego_id: int | None = option(None, lambda key, value: _integer(key, value, allow_none=True),
+                                "Gymnasium: track id of the ego vehicle; None: chosen by the reset seed among "
+                                "eligible vehicles")
+    background: str = option("replay", _one_of(BACKGROUNDS),
+                             "non-agent vehicles: 'replay' (log), 'track' (simulated, tracking the log's extracted "
+                             "actions), 'reactive' (the paper's planner re-planning near the agents every decision "
+                             "step)")
+    decision_interval: float = option(0.2, _positive, "time between decisions (s); a whole number of frames (0.2 s "
+                                                      "= 5 frames at 25 Hz)")
+    action_type: str = option("goal", _one_of(ACTION_TYPES),
+                              "'goal' (speed goal index x lane change, executed by the controller) or 'continuous' "
+                              "(normalised motor torque and steering angle in [-1, 1])")
+    speed_goals: tuple[float, ...] = option(tuple(float(v) for v in SPEED_GOALS), _speed_goals,
+                                            "speed goals (m/s) of the goal action, indexed by the action")
+    goal_time: float = option(2.5, _non_negative, "time (s) after a decision by which the speed goal is to be "
+                                                  "reached")
+    goal_space: str = option("discrete", _one_of(GOAL_SPACES), "goal action space: 'discrete' (index = speed index "
+                                                               "* 3 + lane change) or 'multidiscrete'")
+    observation_type: str = option("kinematics", _one_of(OBSERVATION_TYPES),
+                                   "'kinematics': ego block + K nearest neighbours, ego-centred, normalised (see "
+                                   "observations)")
+    neighbours: int = option(6, lambda key, value: _integer(key, value, minimum=0),
+                             "K, the number of neighbours observed")
+    observation_range: float = option(100.0, _positive, "neighbours farther than this (m) are not observed")
+    reward_profile: RewardProfile = option(DEFAULT_REWARD_PROFILE, _profile,
+                                           "reward weights of every agent: a RewardProfile, {metric: weight, "
+                                           "'bias': b} or 5 weights")
+    reward_profiles: Mapping[int, RewardProfile] | None = option(
+        None, _profiles, "per-agent reward profiles {track id: profile} (e.g. fitted by simcars.analysis)")
+    crash_force: float = option(2000.0, _positive, "a controlled agent whose |F_env| exceeds this (N) within a "
+                                                   "decision interval has crashed")
+    terminate_off_road: bool = option(True, _bool, "a controlled agent whose centre is on no lane at a decision "
+                                                   "step has left the road")
+    world_config: WorldConfig | None = option(None, _world_config, "the World's WorldConfig (or a dict of its "
+                                                                   "fields); None: WorldConfig()")
+    extraction: Any = option(None, _extraction, "ExtractionParams of the 'track' background (or a dict); None: the "
+                                                "paper's parameters")
+    reactive_profile: RewardProfile = option(DEFAULT_REWARD_PROFILE, _profile,
+                                             "reward profile of the 'reactive' background's planner")
+    reactive_radius: float = option(50.0, _non_negative, "'reactive': background vehicles within this distance (m) "
+                                                         "of an agent are re-planned")
+    reactive_context: float = option(60.0, _non_negative, "'reactive': bodies within this distance (m) of a "
+                                                          "planned vehicle take part in its rollouts")
+    reactive_horizon: float = option(2.5, _positive, "'reactive': planning horizon (s)")
+    reactive_candidates: str = option("nearby", _one_of(REACTIVE_CANDIDATES),
+                                      "'reactive': 'nearby' (speed goals within 5 m/s of the current speed, goal "
+                                      "time +2.5 s, every lane option) or 'full' (the paper's grid of candidates)")
+    render_size: tuple[int, int] = option((800, 400), _size, "(width, height) of rendered frames (pixels)")
+    render_scale: float | None = option(None, lambda key, value: _number(key, value, minimum=0.0, strict=True,
+                                                                         allow_none=True),
+                                        "pixels per metre; None: fit the whole map (or 4 px/m when following a "
+                                        "vehicle)")
+    render_follow: Any = option(None, _follow, "None: the whole map; 'ego': centred on the ego / first live agent; "
+                                               "or a track id")
+
+    def decision_frames(self, frame_rate: float) -> int:
+        """The decision interval in frames; ConfigError if it is not a whole, positive number of frames."""
+        value = self.decision_interval * frame_rate
+        frames = round(value)
+        if frames < 1 or abs(value - frames) > 1e-6:
+            raise ConfigError(f"decision_interval = {self.decision_interval} s is not a whole number of frames at "
+                              f"{frame_rate:g} Hz; use e.g. {max(frames, 1) / frame_rate:g} s")
+        return int(frames)
+
+
+#: What every option means (and its unit); the defaults are the fields of ``EnvConfig``.
+OPTION_DOCS: dict[str, str] = {f.name: f.metadata["doc"] for f in fields(EnvConfig)}
+_CHECKS: dict[str, Callable[[str, Any], Any]] = {f.name: f.metadata["check"] for f in fields(EnvConfig)}
+
+
+#: Options only one kind of environment takes.
+PARALLEL_ONLY = ("window", "agents", "scene", "agent_mode")
+GYM_ONLY = ("ego_id",)
+
+
+def option_names(kind: str) -> tuple[str, ...]:
+    """Names of the options of ``kind`` ('parallel' or 'gym')."""
+    excluded = GYM_ONLY if kind == "parallel" else PARALLEL_ONLY
+    return tuple(f.name for f in fields(EnvConfig) if f.name not in excluded)
+
+
+def default_config(kind: str = "gym") -> dict[str, Any]:
+    """Every option of the ``kind`` environment ('gym' or 'parallel') with its default value."""
+    if kind not in ("gym", "parallel"):
+        raise ConfigError(f"kind must be 'gym' or 'parallel', got {kind!r}")
+    defaults = EnvConfig()
+    result = {name: getattr(defaults, name) for name in option_names(kind)}
+    result["world_config"] = WorldConfig()
+    from .world import ExtractionParams
+
+    result["extraction"] = ExtractionParams()
+    result["reward_profiles"] = {}
+    if kind == "gym":
+        result["render_follow"] = "ego"
+    return result
 
 
 def make_config(options: Mapping[str, Any], kind: str) -> EnvConfig:
@@ -326,7 +316,7 @@ def make_config(options: Mapping[str, Any], kind: str) -> EnvConfig:
         hint = [k for k in unknown if k in (GYM_ONLY if kind == "parallel" else PARALLEL_ONLY)]
         extra = f" ({hint} belong to {other} environment)" if hint else ""
         raise ConfigError(f"unknown option(s) {unknown}{extra}; options are {sorted(names)}")
-    values = {name: _VALIDATORS[name](value) for name, value in options.items()}
+    values = {name: _CHECKS[name](name, value) for name, value in options.items()}
     if kind == "gym" and "render_follow" not in values:
         values["render_follow"] = "ego"
     return EnvConfig(**values)

@@ -14,9 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from simcars.replay import ConfigError, Recording, SceneError, read_highd, read_levelx, recording_ids
-from simcars.replay.builtin import BUILTIN, builtin_dir, builtin_scenes_dir
-from simcars.replay.scenes import load_scene
+from simcars.replay import (
+    BUILTIN,
+    ConfigError,
+    Recording,
+    SceneError,
+    builtin_dir,
+    builtin_scenes_dir,
+    load_scene,
+    read_recording,
+    recording_ids,
+)
 
 __all__ = ["EpisodeFrames", "NON_VEHICLE_CLASSES", "is_vehicle", "load_recording", "load_scene_agents",
            "resolve_recording"]
@@ -32,9 +40,7 @@ def is_vehicle(track) -> bool:
 
 @functools.lru_cache(maxsize=16)
 def _read(dataset: str, directory: str, recording) -> Recording:
-    if dataset == "highd":
-        return read_highd(directory, recording)
-    return read_levelx(directory, recording, dataset=dataset)
+    return read_recording(directory, recording, dataset)
 
 
 def load_recording(dataset: str, data_dir: str | os.PathLike | None = None, recording=None) -> Recording:

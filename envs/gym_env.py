@@ -109,6 +109,9 @@ class SimCARSEnv(gym.Env):
         """One decision interval of the ego vehicle: (observation, reward, terminated, truncated, info)."""
         if self.episode is None:
             raise ConfigError("call reset() before step()")
+        if self._agent not in self.episode.agents:
+            raise ConfigError(f"the episode of ego vehicle {self.ego_id} has ended (terminated or truncated): call "
+                              f"reset() to start a new one before step()")
         observations, rewards, terminations, truncations, infos = self.episode.step({self._agent: action})
         agent = self._agent
         return (observations[agent], rewards[agent], terminations[agent], truncations[agent], infos[agent])

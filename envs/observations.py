@@ -28,8 +28,7 @@ from gymnasium import spaces
 from simcars.replay import ConfigError
 
 from .actions import lane_tables
-from .kernels import nearest_neighbours
-from .state import INT, REAL
+from .world import INT, REAL, nearest_neighbours
 
 __all__ = ["EGO_FEATURES", "KinematicsObservation", "NEIGHBOUR_FEATURES", "STATE_FEATURES", "GlobalState",
            "observation_type"]

@@ -15,7 +15,7 @@ recorded state. It leaves:
   (|F_env| > ``crash_force`` within the interval) or leaves the road (centre on no lane, ``terminate_off_road``),
   and is then removed from the World (``World.remove``). A controlled agent is simulated from its entry (from the
   frame after its first recorded frame when it enters there: a simulation starts where the recorded acceleration
-  exists, spec §2.7) and goes on after its log ends.
+  exists, docs/method.md, "Recorded bodies") and goes on after its log ends.
 
 Every live agent is truncated at the episode's last decision frame. ``infos[agent]`` holds ``metrics`` (r0..r4 of
 the interval, ``rewards``), ``outcome`` (lane transitions, final speed m/s, headway m, max |F_env| N), ``track_id``,
@@ -50,11 +50,10 @@ from .actions import KEEP, ContinuousAction, GoalAction, action_type, update_lan
 from .background import make_background
 from .env_config import EnvConfig, make_config
 from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
+from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
-from .planner import METRICS
 from .rewards import ProfileTable, interval_rewards
-from .state import INT, REAL, Action, BodyMode, Outcome, WorldState
-from .world import World, WorldConfig
+from .world import INT, REAL, Action, BodyMode, World, WorldConfig, WorldState
 
 __all__ = ["EnvSnapshot", "SimCARSParallelEnv", "parallel_env"]
 
@@ -89,7 +88,7 @@ class EnvSnapshot:
     agents: tuple[str, ...]
 
 
-class SimCARSParallelEnv(ParallelEnv):
+class SimCARSParallelEnv(IntervalResults, ParallelEnv):
     """See the module docstring. Build with ``parallel_env(...)``."""
 
     metadata = {"name": "simcars_parallel_v0", "render_modes": ["human", "rgb_array"], "render_fps": 5,
@@ -219,13 +218,14 @@ class SimCARSParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         """Apply the live agents' ``actions`` for one decision interval: (observations, rewards, terminations,
         truncations, infos) of the agents that acted and of those entering now (reward 0); ``agents`` is then the
-        live agents."""
+        live agents. ConfigError before ``reset()`` and once every agent is done (the episode has ended)."""
         if not self._arrays:
             raise ConfigError("call reset() before step()")
         arrays = self._arrays
         rows = self._live_rows()
         if len(rows) == 0:
-            return {}, {}, {}, {}, {}
+            raise ConfigError("the episode has ended (every agent is terminated or truncated): call reset() to start "
+                              "a new one before step()")
         frame = self.world.frame
         if frame > self.frames.first and ((frame - self.frames.first) // self.frames.step) % REBASE_STEPS == 0:
             self._rebase(self.world)          # at the start of a step: the last step's agents keep their columns
@@ -402,84 +402,6 @@ class SimCARSParallelEnv(ParallelEnv):
         torque[self._columns[rows]] = self._arrays["torque"][rows]
         steer[self._columns[rows]] = self._arrays["steer"][rows]
         return torque, steer
-
-    def _capture_rows(self, rows: np.ndarray, frame: int, following: int):
-        """Replayed agents whose log ends strictly inside (frame, following): frame → rows (None if none)."""
-        if self.controlled:
-            return None
-        ends = self._log_end[rows]
-        inside = (ends > frame) & (ends < following)
-        if not inside.any():
-            return None
-        capture: dict[int, list[int]] = {}
-        for a, end in zip(rows[inside], ends[inside]):
-            capture.setdefault(int(end), []).append(int(a))
-        return capture
-
-    def _snapshot_of(self, a: int) -> tuple:
-        """Outcome values and observation of agent row ``a`` at the current frame (its last recorded frame)."""
-        outcome = self.world.outcome([int(self.agent_ids[a])])
-        base = self._arrays["lt_base"][a]
-        values = (int(outcome.lane_transitions[0, 0]) - int(base), float(outcome.final_speed[0, 0]),
-                  float(outcome.dist_headway[0, 0]), float(outcome.max_env_force[0, 0]))
-        observation = self._observation.observe(self.world, self._columns[[a]], self._arrays["lane_goal"][[a]])[0]
-        return values, observation
-
-    def _interval_outcome(self, rows: np.ndarray, captured: dict) -> Outcome:
-        """(K,) outcome of the live agents ``rows`` over the interval (``rewards``)."""
-        raw = self.world.outcome(self.agent_ids[rows].tolist())
-        lt = raw.lane_transitions[0] - self._arrays["lt_base"][rows]
-        fs, dh, mef = raw.final_speed[0].copy(), raw.dist_headway[0].copy(), raw.max_env_force[0].copy()
-        if captured:
-            position = {int(a): k for k, a in enumerate(rows)}
-            for a, (values, _) in captured.items():
-                k = position[a]
-                lt[k], fs[k], dh[k], mef[k] = values
-        return Outcome(lane_transitions=lt, final_speed=fs, dist_headway=dh, max_env_force=mef,
-                       action_done=raw.action_done[0], present=raw.present[0], body_ids=raw.body_ids,
-                       frame=raw.frame)
-
-    def _ends(self, rows: np.ndarray, outcome: Outcome, frame: int) -> dict[int, str]:
-        """Why agents ``rows`` leave at decision ``frame`` (row → reason), for those that do."""
-        if self.controlled:
-            crashed = outcome.max_env_force > self.config.crash_force
-            ends = dict.fromkeys(rows[crashed].tolist(), "crash")
-            lanes = self.world.state.lanes[0, self._columns[rows]]
-            if self.config.terminate_off_road and lanes.shape[1]:
-                ends.update(dict.fromkeys(rows[~lanes.any(axis=1) & ~crashed].tolist(), "off_road"))
-        else:
-            ends = dict.fromkeys(rows[self._log_end[rows] <= frame].tolist(), "log_end")
-        if frame >= self.frames.end:
-            for a in rows.tolist():
-                ends.setdefault(a, "episode_end")
-        return ends
-
-    def _observe(self, rows: np.ndarray, captured: dict | None = None) -> dict[str, np.ndarray]:
-        if len(rows) == 0:
-            return {}
-        values = self._observation.observe(self.world, self._columns[rows], self._arrays["lane_goal"][rows])
-        names = self.possible_agents
-        result = dict(zip([names[a] for a in rows.tolist()], values))
-        for a, (_, observation) in (captured or {}).items():
-            result[names[a]] = observation
-        return result
-
-    def _infos(self, rows: np.ndarray, names: list[str], frame: int, metrics: np.ndarray, outcome: Outcome,
-               captured: dict, ends: dict) -> dict:
-        """infos of the agents ``rows`` (named ``names``) after a step (module docstring)."""
-        frames = [int(self._log_end[a]) if a in captured else frame for a in rows.tolist()] if captured \
-            else [frame] * len(rows)
-        m0, m1, m2, m3, m4 = METRICS
-        infos = {}
-        for name, track, at, (r0, r1, r2, r3, r4), lt, fs, dh, mef in zip(
-                names, self.agent_ids[rows].tolist(), frames, metrics.tolist(), outcome.lane_transitions.tolist(),
-                outcome.final_speed.tolist(), outcome.dist_headway.tolist(), outcome.max_env_force.tolist()):
-            infos[name] = {"track_id": track, "frame": at, "metrics": {m0: r0, m1: r1, m2: r2, m3: r3, m4: r4},
-                           "outcome": {"lane_transitions": lt, "final_speed": fs, "headway": dh,
-                                       "max_env_force": mef}}
-        for a, end in ends.items():
-            infos[self.possible_agents[a]]["end"] = end
-        return infos
 
     # ------------------------------------------------------------------------------------------------ extras
 

@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from .state import INT, REAL
+from .world import INT, REAL
 
 __all__ = ["ROLE_COLOURS", "Renderer", "box_corners"]
 

@@ -1,10 +1,10 @@
-"""Rewards of the environments: the planner's reward metrics r0..r4 (spec §5.3, ``planner.reward_features``) of
-each agent's outcome over one decision interval, weighted by the agent's reward profile.
+"""Rewards of the environments: the planner's reward metrics r0..r4 (docs/method.md, "Reward metrics",
+``planner.reward_features``) of each agent's outcome over one decision interval, weighted by the agent's reward profile.
 
 For an agent acting at frame b with the next decision at b + k, the outcome is read at b + k:
 
     lt  = Σ LT(t) over t in (b, b + k]      signed lane transitions (each transition counted in one interval only;
-                                            the planner's outcome also counts t = b, spec §5.2)
+                                            the planner's outcome also counts t = b)
     fs  = u(b + k)                          longitudinal speed (m/s)
     dh  = headway at b + k                  (m, ≤ 100)
     mef = max |F_env(t)| over (b, b + k]    (N)
@@ -23,8 +23,7 @@ import numpy as np
 
 from simcars.replay import ConfigError
 
-from .planner import METRICS, RewardProfile, reward_features
-from .state import Outcome
+from .world import METRICS, Outcome, RewardProfile, reward_features
 
 __all__ = ["DEFAULT_REWARD_PROFILE", "METRICS", "OUTCOME_NAMES", "ProfileTable", "coerce_profile",
            "interval_rewards"]

@@ -61,3 +61,8 @@ class MapFormatError(RecordingFormatError):
 
 class SceneError(SimCARSError, ValueError):
     """A scene names tracks, frames or files that the recording does not have, or its meta JSON is malformed."""
+
+
+class OutputError(SimCARSError, OSError):
+    """An output file or folder cannot be written: the path is a file (or under one), read-only, or the disk is
+    full. The message names the path and the system's reason."""

@@ -1,4 +1,4 @@
-"""The highD road map, built from the lane markings of a recordingMeta file (spec/datasets.md §3.6-3.7).
+"""The highD road map, built from the lane markings of a recordingMeta file (docs/datasets.md, highD "Lanes").
 
 highD lists marking positions as image y (m, y pointing down). Lane ids are highD's own ``laneId`` bands: with U
 upper and L lower markings, the upper carriageway (traffic towards −x) has lanes 2..U from the top, the lower

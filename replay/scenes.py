@@ -1,4 +1,4 @@
-"""Two-vehicle convoy scenes: the published extraction of the SimCARS v2 paper (spec/datasets.md §5).
+"""Two-vehicle convoy scenes: the published extraction of the SimCARS v2 paper (docs/datasets.md, "Convoy scenes").
 
 A scene is a convoy head (leader) L, its tail (follower) F and one "independent" vehicle per other lane, all
 present for a common window of at least 10 s. The rules are those of the published script
@@ -84,17 +84,22 @@ NEEDED_COLUMNS = {
 }
 
 
-def extract_convoy_scenes(tables: HighDTables, recording_id: int | None = None) -> list[ConvoyScene]:
-    """The convoy scenes of one highD recording, in the order the published extraction finds them.
-
-    SceneError naming the file and column if the recording lacks a column the extraction needs.
-    """
+def _check_columns(tables: HighDTables) -> None:
+    """SceneError naming the file and the columns if ``tables`` lack a column the convoy extraction needs."""
     for part, names in NEEDED_COLUMNS.items():
         columns = getattr(tables, part)
         missing = [name for name in names if name not in columns]
         if missing:
             path = getattr(tables.files, part)
             raise SceneError(f"{path}: convoy extraction needs columns {missing}, which the file lacks")
+
+
+def extract_convoy_scenes(tables: HighDTables, recording_id: int | None = None) -> list[ConvoyScene]:
+    """The convoy scenes of one highD recording, in the order the published extraction finds them.
+
+    SceneError naming the file and column if the recording lacks a column the extraction needs.
+    """
+    _check_columns(tables)
     scene_id = int(tables.recording_meta["id"]) if recording_id is None else int(recording_id)
     frame_rate = float(tables.recording_meta["frameRate"])
     meta = tables.tracks_meta
@@ -286,14 +291,17 @@ class SceneMeta:
 
 def read_json_object(path: str | os.PathLike, what: str) -> dict:
     """The JSON object in ``path`` (a ``what`` file, e.g. "scene meta"); SceneError naming the file when it is
-    missing, unreadable, not JSON or not an object."""
+    missing, unreadable, not JSON (an integer beyond Python's 4300-digit limit included), nested too deeply for
+    the parser, or not an object."""
     path = Path(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SceneError(f"{path}: {what} file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+    except ValueError as error:  # JSONDecodeError, UnicodeDecodeError, too many digits
         raise SceneError(f"{path}: not valid JSON: {error}") from None
+    except RecursionError:
+        raise SceneError(f"{path}: JSON nested too deeply to read; expected a flat {what} object") from None
     except OSError as error:
         raise SceneError(f"{path}: cannot read: {error}") from None
     if not isinstance(data, dict):
@@ -302,7 +310,8 @@ def read_json_object(path: str | os.PathLike, what: str) -> dict:
 
 
 def read_scene_meta(path: str | os.PathLike) -> SceneMeta:
-    """Read and validate a scene meta JSON; SceneError naming the file and key for anything malformed."""
+    """Read and validate a scene meta JSON; SceneError naming the file and key for anything malformed, or a track
+    named twice."""
     path = Path(path)
     data = read_json_object(path, "scene meta")
 
@@ -317,12 +326,18 @@ def read_scene_meta(path: str | os.PathLike) -> SceneMeta:
     independents = data["independent_ids"]
     if not isinstance(independents, list):
         raise SceneError(f"{path}: key 'independent_ids' must be a list of track ids, got {independents!r}")
-    return SceneMeta(path, integer("scene_id", data["scene_id"]), integer("convoy_head_id", data["convoy_head_id"]),
+    meta = SceneMeta(path, integer("scene_id", data["scene_id"]), integer("convoy_head_id", data["convoy_head_id"]),
                      integer("convoy_tail_id", data["convoy_tail_id"]),
                      tuple(integer("independent_ids", i) for i in independents))
+    twice = sorted({i for i in meta.agent_ids if meta.agent_ids.count(i) > 1})
+    if twice:
+        raise SceneError(f"{path}: names tracks {twice} more than once (head, tail and independent_ids must be "
+                         f"distinct)")
+    return meta
 
 
-def load_scene(meta_path: str | os.PathLike, trimmed_dir: str | os.PathLike | None = None) -> tuple[SceneMeta, Recording]:
+def load_scene(meta_path: str | os.PathLike,
+               trimmed_dir: str | os.PathLike | None = None) -> tuple[SceneMeta, Recording]:
     """A scene's meta and its trimmed recording (``<stem>-*.csv`` in ``trimmed_dir``, default beside the JSON).
 
     SceneError if the recording lacks a track the meta names.

@@ -1,4 +1,5 @@
-"""The reference implementation's golden outputs beside the repository (``../shared/reference``), for tests."""
+"""The reference implementation's golden outputs (``tests/data/reference``: the numbers of one reference run, see its
+README), for tests."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+REFERENCE = Path(__file__).resolve().parent / "data" / "reference"
 #: The synthetic reference scene's stem.
 STEM = "scene-1-2_follows_1-2_independent"
 

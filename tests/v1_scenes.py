@@ -56,7 +56,7 @@ def pair_index(analysis, cause: int, cause_entry: int, effect: int, effect_entry
 
 
 #: Two cars in one lane whose pair (car 1's manoeuvre C, car 2's manoeuvre E) — event entry 2 of each, after the
-#: initial goals — has one agency type of spec §7 each (speeds in m/s, times in s):
+#: initial goals — has one agency type of docs/method.md, "Action extraction" each (speeds in m/s, times in s):
 COLLISION_SCENES = {
     # leader 1 brakes 20 → 10 at 4 s, follower 2 30 m behind at 5 s: without E, 2 rear-ends 1 — only if 1 braked
     "active": lambda: (car(1, 100.0, 20.0, [(4.0, -4.0, 2.5)]), car(2, 70.0, 20.0, [(5.0, -4.0, 2.5)])),

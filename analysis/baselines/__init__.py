@@ -1,5 +1,5 @@
-"""Causal-discovery baselines of the paper's comparison (spec/datasets.md §7), run on the per-scene time series of
-``simcars scenes --series`` (columns ``c0.X`` head, ``c1.X`` tail, ``i0.X``… independents).
+"""Causal-discovery baselines of the paper's comparison (docs/datasets.md, "Baselines"), run on the per-scene time
+series of ``simcars scenes --series`` (columns ``c0.X`` head, ``c1.X`` tail, ``i0.X``… independents).
 
 Every baseline is a function ``(data, names, *, max_lag, alpha, seed) -> list[(cause, effect)]``: ``data`` a (T, V)
 float array (one column per variable, frames in order), ``names`` the V column names; it returns the directed
@@ -19,7 +19,7 @@ __all__ = ["BASELINES"]
 def _registry() -> dict:
     from . import dynotears, granger, pcmci, random_graph, timino
 
-    # the variables of the published comparison (spec/datasets.md §7): ``a`` acceleration, ``v`` velocity
+    # the variables of the published comparison: ``a`` acceleration, ``v`` velocity
     return {
         "granger": (granger.granger, "a"),
         "pcmci": (pcmci.pcmci, "a"),

@@ -16,8 +16,9 @@ each augmented-Lagrangian subproblem ``F + ρ/2·h² + α·h`` minimised by L-BF
 0.25 × its previous value, then α += ρ·h; the dual ascent stops once h ≤ h_tol or after max_iter steps. Finally
 every weight (in W *and* in A) with absolute value below ``w_threshold`` is set to 0.
 
-Defaults are the parameters of the published GCE runs (spec/datasets.md §7): causalnex ``from_pandas_dynamic(p=25,
-w_threshold=0.01, lambda_w=0.05, lambda_a=0.05)`` with its defaults ``max_iter=100, h_tol=1e-8``.
+Defaults are the parameters of the published GCE runs (docs/datasets.md, "Baselines"): causalnex
+``from_pandas_dynamic(p=25, w_threshold=0.01, lambda_w=0.05, lambda_a=0.05)`` with its defaults ``max_iter=100,
+h_tol=1e-8``.
 
 Data preparation: **no standardisation and no centring**. causalnex's ``from_pandas_dynamic`` passes the raw column
 values straight to the optimiser (it only cuts the frame at gaps of the integer index and builds the lag matrix),
@@ -34,7 +35,7 @@ evaluation), there is no Python loop over weights.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -68,18 +69,8 @@ def learn_dynotears(data, p: int = 25, lambda_w: float = 0.05, lambda_a: float =
     ``A`` is (p, d, d) with A[k−1][i, j] the weight of x_i at lag k on x_j. Weights with |w| < w_threshold are 0.
     Deterministic (zero initialisation, no randomness). Raises ValueError if T ≤ p or the data are not finite.
     """
-    data = np.asarray(data, dtype=float)
-    if data.ndim != 2:
-        raise ValueError(f"data must be a (T, d) array, got shape {data.shape}")
-    T, d = data.shape
-    p = int(p)
-    if p < 0:
-        raise ValueError("p must be >= 0")
-    if d == 0 or T <= p:
-        raise ValueError(f"need more than p = {p} frames of at least one variable, got shape {data.shape}")
-    if not np.all(np.isfinite(data)):
-        raise ValueError("data contain NaN or infinite values")
-
+    data, p = _checked_series(data, p)
+    d = data.shape[1]
     X, Y = lagged_design(data, p)
     n = X.shape[0]
     Z = np.concatenate([X, Y], axis=1)          # regressors, (n, (p+1)·d); B = [W; A] so the residual is X − Z B
@@ -112,7 +103,33 @@ def learn_dynotears(data, p: int = 25, lambda_w: float = 0.05, lambda_a: float =
         W = (theta[:dd] - theta[half:half + dd]).reshape(d, d)
         return acyclicity(W)
 
-    theta = np.zeros(2 * half)
+    theta = _augmented_lagrangian(objective, h_of, np.zeros(2 * half), bounds, max_iter, h_tol)
+    B = (theta[:half] - theta[half:]).reshape(m, d)
+    B[np.abs(B) < w_threshold] = 0.0
+    W = B[:d].copy()
+    A = B[d:].reshape(p, d, d).copy()
+    return W, A
+
+
+def _checked_series(data, p: int) -> tuple[np.ndarray, int]:
+    """``learn_dynotears``'s checked (T, d) float series and lag count p (ValueError otherwise)."""
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2:
+        raise ValueError(f"data must be a (T, d) array, got shape {data.shape}")
+    T, d = data.shape
+    p = int(p)
+    if p < 0:
+        raise ValueError("p must be >= 0")
+    if d == 0 or T <= p:
+        raise ValueError(f"need more than p = {p} frames of at least one variable, got shape {data.shape}")
+    if not np.all(np.isfinite(data)):
+        raise ValueError("data contain NaN or infinite values")
+    return data, p
+
+
+def _augmented_lagrangian(objective, h_of, theta: np.ndarray, bounds, max_iter: int, h_tol: float) -> np.ndarray:
+    """The augmented-Lagrangian outer loop of NOTEARS from ``theta``: L-BFGS-B on ``objective(theta, rho, alpha)``,
+    raising rho tenfold (up to _RHO_MAX) until the acyclicity ``h_of`` falls below a quarter of its last value."""
     rho, alpha, h = 1.0, 0.0, np.inf
     for _ in range(max_iter):
         while True:
@@ -127,12 +144,7 @@ def learn_dynotears(data, p: int = 25, lambda_w: float = 0.05, lambda_a: float =
         alpha += rho * h
         if h <= h_tol:
             break
-
-    B = (theta[:half] - theta[half:]).reshape(m, d)
-    B[np.abs(B) < w_threshold] = 0.0
-    W = B[:d].copy()
-    A = B[d:].reshape(p, d, d).copy()
-    return W, A
+    return theta
 
 
 def dynotears(data, names: Sequence[str], *, max_lag: int = 25, alpha=None, seed: int = 0) -> list[tuple[str, str]]:

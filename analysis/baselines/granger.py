@@ -1,4 +1,5 @@
-"""Multivariate (conditional) Granger causality: the "GrangerMV" baseline of spec/datasets.md §7, with statsmodels.
+"""Multivariate (conditional) Granger causality: the "GrangerMV" baseline (docs/datasets.md, "Baselines"), with
+statsmodels.
 
 One VAR (OLS, with a constant) is fitted on all non-constant variables; its order p is the AIC minimum over
 1…max_lag (frames; 25 = 1 s at 25 Hz), compared on a common sample. For every ordered pair i → j,

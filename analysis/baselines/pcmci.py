@@ -1,4 +1,4 @@
-"""PCMCI (Runge et al. 2019) with partial-correlation tests, from tigramite: a baseline of spec/datasets.md §7.
+"""PCMCI (Runge et al. 2019) with partial-correlation tests, from tigramite: a baseline (docs/datasets.md, "Baselines").
 
 Lagged links only (``tau_min = 1``, ``tau_max = max_lag`` frames; 25 = 1 s at 25 Hz), ParCorr with analytic
 p-values. The PC1 condition-selection stage uses ``pc_alpha = alpha`` rather than ``None`` (which would re-run PC1

@@ -1,4 +1,4 @@
-"""The "Random" baseline of spec/datasets.md §7: each ordered pair of distinct variables is an edge with
+"""The "Random" baseline (docs/datasets.md, "Baselines"): each ordered pair of distinct variables is an edge with
 probability 0.5.
 
 As published, one uniform draw is made for every ordered pair including self-pairs (a V × V matrix, row = cause),

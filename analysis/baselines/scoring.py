@@ -1,5 +1,6 @@
 """Scores of baseline graphs against the convoy ground truth: the per-scene baseline evaluator of
-spec/datasets.md §6.3, and the agent-id links that ``analysis.evaluation`` pools (§6.1).
+docs/datasets.md, "Baselines", and the agent-id links that ``analysis.evaluation`` pools (docs/datasets.md,
+"Evaluation").
 
 Per scene, over the n variables of the scene series (one per agent for one variable suffix), the truth is the single
 edge head → tail (the variables named ``c0.…`` and ``c1.…``); self-loops are dropped.
@@ -25,7 +26,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from simcars.analysis.evaluation import Counts, SceneLinks, clean_counts, directed_counts
-from simcars.replay.errors import ConfigError
+from simcars.replay import ConfigError
 
 Edge = tuple[str, str]
 

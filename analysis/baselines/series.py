@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simcars.replay.errors import ConfigError, RecordingFormatError
-from simcars.replay.tables import open_text
+from simcars.replay import ConfigError, RecordingFormatError, open_text
 
 #: Variable suffixes a scene series can hold.
 VARIABLES = ("a", "v", "p")

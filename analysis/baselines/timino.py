@@ -1,6 +1,6 @@
 """TiMINo (Peters, Janzing & Schölkopf 2013, "Causal inference on time series using restricted structural equation
-models"): the "TiMINo" baseline of spec/datasets.md §7, our own implementation of its DAG search (``timino_dag``)
-with a linear time-series model, no instantaneous effects and a cross-covariance independence test.
+models"): the "TiMINo" baseline (docs/datasets.md, "Baselines"), our own implementation of its DAG search
+(``timino_dag``) with a linear time-series model, no instantaneous effects and a cross-covariance independence test.
 
 Model: every variable is a linear function of lags 1…p (frames) of its parents and of itself, plus noise that is
 independent over time and across variables::
@@ -25,7 +25,7 @@ acceleration series is one) are not counted as independent evidence.
    ε_k,t; if k → j at lag d, x_j,t+d carries b·ε_k,t. The sink is the variable with the largest p-value (ties:
    the first column). If even that p-value is below ``alpha``, no variable of S fits as a sink: the search is
    **undecided** (the R code's NA) and every ordered pair of S becomes an edge, in both directions, as the
-   published protocol does (spec/datasets.md §7). Otherwise the sink is removed with the rest of S as its
+   published protocol does. Otherwise the sink is removed with the rest of S as its
    candidate parents, and the search goes on; the last variable is a source.
 2. Pruning. For each sink k and each candidate parent c in column order, k is fitted on its own lags and those of
    the kept parents but c, and tested against c's lags 1…p. A p-value ≥ ``alpha`` (the residual stays

@@ -1,4 +1,4 @@
-"""SimCARS v1 agency and its causal types (spec/simcars_v1.md §7).
+"""SimCARS v1 agency and its causal types (docs/simcars-v1.md, "Agency").
 
 An agent has agency at t while it has not collided since its simulation began (collision time 0). Linked agency
 loss L_w of A and B over the post-effect window W (rows t_E + 1 .. T), in time order: with running flags

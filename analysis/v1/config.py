@@ -1,4 +1,4 @@
-"""Every parameter of SimCARS v1 (spec/simcars_v1.md §9), in one place."""
+"""Every parameter of SimCARS v1 (docs/simcars-v1.md), in one place."""
 
 from __future__ import annotations
 
@@ -11,25 +11,25 @@ __all__ = ["V1Config", "THRESHOLDS_2023", "DEFAULT_THRESHOLD"]
 
 #: λ grid of the 2023 paper (its 2025 re-run used 0.1 … 1.0, a subset).
 THRESHOLDS_2023 = (0.0, 0.01, 0.05, *(round(0.1 * k, 1) for k in range(1, 11)))
-#: λ of a run that names none: the 2025 re-run's best reward-based F1 (spec §11; agency does not depend on λ).
+#: λ of a run that names none: the 2025 re-run's best reward-based F1 (agency does not depend on λ).
 DEFAULT_THRESHOLD = 0.5
 
 
 @dataclass(frozen=True)
 class V1Config:
-    """SimCARS v1 options; defaults are the published parameters (§9) and the spec's choices (§13).
+    """SimCARS v1 options; defaults are the published parameters and our choices (docs/simcars-v1.md).
 
     Attributes:
-        phase_accel: |a| (m/s²) from which a frame counts as accelerating / braking (§3.1).
-        min_phase_s: minimum phase duration (s) for a speed-goal event (§3.3).
-        min_speed_change: minimum speed change (m/s) of a phase for a speed-goal event (§3.3).
+        phase_accel: |a| (m/s²) from which a frame counts as accelerating / braking.
+        min_phase_s: minimum phase duration (s) for a speed-goal event.
+        min_speed_change: minimum speed change (m/s) of a phase for a speed-goal event.
         max_accel, max_brake: acceleration limits of the controller (m/s²; the brake limit as a positive number).
         lookahead_steps: N, the steering look-ahead in simulation steps (τ = N·dt).
         horizon_s: h, how long after the effect agent's track end the post-effect window reaches (s).
-        ttc_scale_s, speed_scale: the TTC scale (s) and the speed scale (m/s) of the reward (§6).
-        uniform_ttc: the reward reads the simulator's TTC for replayed vehicles too (off: highD's, as [C]; §13.6).
+        ttc_scale_s, speed_scale: the TTC scale (s) and the speed scale (m/s) of the reward.
+        uniform_ttc: the reward reads the simulator's TTC for replayed vehicles too (off: highD's, as [C]).
         collision_response: colliders exchange momentum and a replayed vehicle hit by a simulated one switches to
-            simulation ([C], §13.3); off: collisions only count collision time and replayed vehicles keep
+            simulation ([C]); off: collisions only count collision time and replayed vehicles keep
             replaying (faster; the first contact decides reward and agency anyway).
     """
 

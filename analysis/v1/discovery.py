@@ -1,8 +1,8 @@
-"""SimCARS v1 causal discovery on a convoy scene: the three variants of spec/simcars_v1.md §8.
+"""SimCARS v1 causal discovery on a convoy scene: the three variants (docs/simcars-v1.md, "Decision rules").
 
-    events of every vehicle (§3)  →  candidate pairs (C, E) of the agents of interest and their four worlds (§4)
-    →  one batched simulation of all distinct worlds (``simulator``)  →  per pair the interaction contrast I (§6)
-    and the linked agency losses (§7)  →  decisions at each λ:
+    events of every vehicle  →  candidate pairs (C, E) of the agents of interest and their four worlds
+    →  one batched simulation of all distinct worlds (``simulator``)  →  per pair the interaction contrast I
+    and the linked agency losses  →  decisions at each λ:
         reward   I ≥ λ
         agency   (active ∨ passive) ∧ ¬(facilitation ∨ mutual)                 (independent of λ)
         hybrid   (I ≥ λ ∨ active ∨ passive) ∧ ¬(facilitation ∨ mutual)
@@ -29,8 +29,9 @@ import numpy as np
 
 from simcars.replay import ConfigError, Recording, SceneError
 
-from ..engine import TWIN_FORMS, AnalysisRequest, ThresholdResult, document_text
+from ..config import TWIN_FORMS
 from ..graph import canonical
+from ..runner import AnalysisRequest, ThresholdResult, document_text
 from .agency import agency_types, linked_loss
 from .config import V1Config
 from .goals import GoalTable, goal_table
@@ -72,12 +73,12 @@ class V1Analysis:
 
     @property
     def contrast(self) -> np.ndarray:
-        """(P,) interaction contrast I of each pair (§6)."""
+        """(P,) interaction contrast I of each pair (docs/simcars-v1.md, "Reward and contrast")."""
         return interaction_contrast(*self.minima.T)
 
     @property
     def types(self) -> dict[str, np.ndarray]:
-        """Agency type (``agency.AGENCY_TYPES``) → (P,) bool (§7)."""
+        """Agency type (``agency.AGENCY_TYPES``) → (P,) bool (docs/simcars-v1.md, "Agency")."""
         return agency_types(*self.losses.T)
 
     def passed(self, variant: str, threshold: float) -> np.ndarray:
@@ -161,7 +162,7 @@ ENGINE_TWINS = TWIN_FORMS[-1:]
 
 
 def analyse_with_v1(request: AnalysisRequest, config: V1Config = V1Config()) -> list[ThresholdResult]:
-    """The engine's analysis function for SimCARS v1 (``engine.AnalyseFunction``): one document per threshold of
+    """The engine's analysis function for SimCARS v1 (``runner.AnalyseFunction``): one document per threshold of
     ``request`` from one run (its twin form does not apply and is ignored). Convoy scenes only (a window has no
     agents of interest)."""
     if request.meta is None:

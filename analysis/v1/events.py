@@ -1,4 +1,4 @@
-"""SimCARS v1 speed-goal events of one track (spec/simcars_v1.md §3) — not our v2 action extraction.
+"""SimCARS v1 speed-goal events of one track (docs/simcars-v1.md, "Events") — not our v2 action extraction.
 
 Per frame (dt = one frame), with v the speed and a the longitudinal acceleration along the heading:
 
@@ -16,7 +16,7 @@ Per frame (dt = one frame), with v the speed and a the longitudinal acceleration
 5. a sentinel goal (v[t0], t0 − 1) at frame t0 − 1 comes first: never a candidate, it only makes the t0 event
    removable (removing it = keep the initial speed).
 
-Lane events are not extracted (never candidates in v1, and its controller ignores them; §3, [X]).
+Lane events are not extracted (never candidates in v1, and its controller ignores them; [X]).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class Phases:
 
 @dataclass(frozen=True, eq=False)
 class GoalSequence:
-    """The speed goals of one agent in event order; entry 0 is the sentinel, entries 1.. the events (§3).
+    """The speed goals of one agent in event order; entry 0 is the sentinel, entries 1.. the events.
 
     Attributes:
         agent_id: track id.
@@ -75,7 +75,7 @@ class GoalSequence:
 
 
 def find_phases(accel: np.ndarray, threshold: float) -> Phases:
-    """The phases (§3.1–2) of per-frame accelerations ``accel`` (T,) (m/s²) at ``threshold`` (m/s²)."""
+    """The phases of per-frame accelerations ``accel`` (T,) (m/s²) at ``threshold`` (m/s²)."""
     label = np.where(accel >= threshold, 1, np.where(accel <= -threshold, -1, 0))
     rows = len(label)
     change = np.flatnonzero(label[1:] != label[:-1]) + 1

@@ -1,8 +1,8 @@
 """The speed goals of every vehicle of a V1Scene as tables the simulator indexes per step.
 
-The goal in force at row t is the latest goal event at or before t (spec/simcars_v1.md §2); an agent whose track
-has ended keeps its last goal, and rows before its first event hold the sentinel (entry 0). *Removing* event r of
-an agent (§4) leaves the previous goal, value and past target time, in force until the agent's next event: where
+The goal in force at row t is the latest goal event at or before t (docs/simcars-v1.md, "Agents and scenes"); an agent
+whose track has ended keeps its last goal, and rows before its first event hold the sentinel (entry 0). *Removing* event
+r of an agent leaves the previous goal, value and past target time, in force until the agent's next event: where
 entry r would be in force, entry r − 1 is (r ≥ 1: the sentinel is never removed).
 """
 

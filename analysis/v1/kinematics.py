@@ -1,4 +1,4 @@
-"""The laws of the SimCARS v1 simulator (spec/simcars_v1.md §5), as functions on arrays of any common shape.
+"""The laws of the SimCARS v1 simulator (docs/simcars-v1.md, "Simulator"), as functions on arrays of any common shape.
 
 This is v1's own kinematic model, separate from our dynamic-bicycle ``envs.World``; every v1 number comes from it.
 

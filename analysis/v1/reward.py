@@ -1,4 +1,4 @@
-"""The SimCARS v1 reward and its interaction contrast (spec/simcars_v1.md §6).
+"""The SimCARS v1 reward and its interaction contrast (docs/simcars-v1.md, "Reward and contrast").
 
 Reward of the effect agent B's state (TTC in s, speed v in m/s, whether it has collided so far), in [0, 1]:
     R = (1 − exp(−TTC / 1 s)) · [no collision so far] · (1 − ½·exp(−max(0, v) / 10 m/s))

@@ -1,4 +1,4 @@
-"""A highD recording in SimCARS v1's conventions (spec/simcars_v1.md §1), as dense per-frame arrays.
+"""A highD recording in SimCARS v1's conventions (docs/simcars-v1.md, "Agents and scenes"), as dense per-frame arrays.
 
 Per vehicle: centre p (the Recording's box centre, m), velocity vector u (m/s) as recorded, a fixed heading θ from
 the driving direction (1 → π, 2 → 0; yaw rate 0), speed v = u·(cos θ, sin θ) and longitudinal acceleration a
@@ -15,9 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simcars.replay import Recording, SceneError
-from simcars.replay.files import find_recording
-from simcars.replay.tables import Column, read_table
+from simcars.replay import Column, Recording, SceneError, find_recording, read_table
 
 __all__ = ["V1Scene", "v1_scene", "read_highd_ttc"]
 

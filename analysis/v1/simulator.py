@@ -1,7 +1,7 @@
 """The SimCARS v1 simulator: many counterfactual worlds of one V1Scene stepped together with vectorised numpy.
 
 This is v1's own small kinematic simulator (the laws of ``kinematics``, lane keeping of ``steering``), not our
-dynamic-bicycle ``envs.World``: every SimCARS v1 number comes from it (spec/simcars_v1.md §5, the "most
+dynamic-bicycle ``envs.World``: every SimCARS v1 number comes from it (docs/simcars-v1.md, "Simulator", the "most
 faithful" option).
 
 A world w simulates its two agents A and B (scene columns ``agents[w]``, each with at most one event ``removed``)
@@ -31,12 +31,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simcars.envs.contacts import boxes_overlap
+from simcars.envs.world import boxes_overlap
 
 from .config import V1Config
 from .goals import GoalTable
-from .kinematics import (KinematicState, half_span, inelastic_change, kinematic_step, lookahead_distance,
-                         speed_command, time_to_collision)
+from .kinematics import (
+    KinematicState,
+    half_span,
+    inelastic_change,
+    kinematic_step,
+    lookahead_distance,
+    speed_command,
+    time_to_collision,
+)
 from .scene import V1Scene
 from .steering import LaneKeeping
 

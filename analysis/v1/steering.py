@@ -1,4 +1,4 @@
-"""SimCARS v1 lane keeping (spec/simcars_v1.md §5): the curvature that steers a vehicle along its lane.
+"""SimCARS v1 lane keeping (docs/simcars-v1.md, "Simulator"): the curvature that steers a vehicle along its lane.
 
 For a vehicle at p with heading θ and look-ahead distance d > 0 (``kinematics.lookahead_distance``), in the first
 lane (map order) containing p:
@@ -8,7 +8,7 @@ lane (map order) containing p:
     φ_mid = signed angle from θ to m − p;  φ_lane = signed angle from θ to the boundary segment ending at L;
     κ = ½·(φ_mid/d + φ_lane/d)                                                                         (1/m)
 Outside every lane, or with d ≤ 0, the previous κ is kept. Only the lane containing the vehicle is used, not its
-successors ([X], spec §13.8; highD lanes have none). highD lanes are straight with two vertices per boundary, so
+successors ([X]; highD lanes have none). highD lanes are straight with two vertices per boundary, so
 L is the lane's end and the aim point its end midpoint.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from simcars.envs.lanes import LaneIndex
+from simcars.envs.world import LaneIndex
 from simcars.replay import RoadMap
 
 __all__ = ["LaneKeeping"]

@@ -1,4 +1,4 @@
-"""Candidate pairs and their four worlds (spec/simcars_v1.md §4), shared between pairs where they coincide.
+"""Candidate pairs and their four worlds (docs/simcars-v1.md, "Four worlds"), shared between pairs where they coincide.
 
 Candidates are every speed-goal event (sentinel excluded) of the agents of interest; every ordered pair (C, E) of
 events of different agents A ≠ B with t_C < t_E (strict) is tested. B's post-effect window is the rows

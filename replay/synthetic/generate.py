@@ -105,6 +105,19 @@ def generate(dataset: str, seconds: float, seed: int, **options: Any) -> Generat
     return GeneratedRecording(recording, truth, dataset, int(seed), MappingProxyType(dataclasses.asdict(resolved)))
 
 
+def existing_outputs(dataset: str, out_dir: str | os.PathLike, recording_id: int | None = None) -> list[Path]:
+    """The files in ``out_dir`` that ``write_generated`` of a ``dataset`` recording with ``recording_id``
+    (default: the dataset options' ``recording_id``) would replace or stand beside under the same id: every
+    ``NN_*`` / ``N_*`` file of that id, and for inD / exiD the map ``maps/location<id>.osm``."""
+    options = resolve_options(dataset, {})
+    number = options.recording_id if recording_id is None else recording_id
+    out = Path(out_dir)
+    found = {p for stem in {f"{number:02d}", str(number)} for p in out.glob(f"{stem}_*")}
+    if dataset != "highd":
+        found.add(out / "maps" / f"location{options.location_id}.osm")
+    return sorted(p for p in found if p.exists())
+
+
 def write_generated(generated: GeneratedRecording, out_dir: str | os.PathLike,
                     recording_id: int | None = None) -> list[Path]:
     """Write ``generated`` in its dataset's format into ``out_dir``: the three CSVs (highD also its placeholder

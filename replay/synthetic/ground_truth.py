@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..recording import Track
-from .traffic import TrafficLog
+from .traffic_data import TrafficLog
 
 #: A leader constrains a follower when its interaction term exceeds this (m/s²) ...
 FOLLOW_TERM = 0.3

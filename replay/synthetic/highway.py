@@ -1,9 +1,9 @@
 """The highD-like scenario: a straight motorway with two carriageways (3+3 or 2+2 lanes), recorded over the
 section x ∈ [0, 420] m, simulated over a longer road so that traffic enters the section settled.
 
-Geometry follows highD (spec/datasets.md §3.5–3.7): lane markings are image-y values (m, y down); the upper
-carriageway (drivingDirection 1) drives towards −x, the lower one (2) towards +x; lane ids are highD's bands.
-Besides the drivers' own desired-speed changes, each carriageway sees *slowdowns*: for a few seconds the
+Geometry follows highD (docs/datasets.md, "Coordinate frame" and "Lanes" of highD): lane markings are image-y values (m,
+y down); the upper carriageway (drivingDirection 1) drives towards −x, the lower one (2) towards +x; lane ids are
+highD's bands. Besides the drivers' own desired-speed changes, each carriageway sees *slowdowns*: for a few seconds the
 vehicles on a stretch just past the recorded section lower their desired speed, and the wave this starts
 runs upstream through the section (as the shock waves of dense highD recordings do).
 """
@@ -21,8 +21,9 @@ from ..recording import RecordingMeta
 from .drivers import DriverProfile
 from .inflow import Inflow
 from .network import LEFT, RIGHT, Corridor, LaneChangeLink, Network
-from .scenario import Entry, TrafficScenario
-from .traffic import Controls, Simulation, View
+from .scenario import SYNTHETIC_RECORDING_ID, Entry, TrafficScenario
+from .traffic import Simulation
+from .traffic_data import Controls, View
 
 #: The recorded section (m of x), as in highD.
 SECTION = (0.0, 420.0)
@@ -62,7 +63,8 @@ class HighwayOptions:
         slowdown_duration: range of a slowdown's duration (s).
         approach: length (m) of road simulated before the recorded section.
         warmup: simulated time (s) before the first frame.
-        recording_id, location_id: as in highD's recordingMeta.
+        recording_id: default SYNTHETIC_RECORDING_ID, an id no real recording has; location_id: as in highD's
+            recordingMeta.
     """
 
     lanes: int = 3
@@ -78,7 +80,7 @@ class HighwayOptions:
     slowdown_duration: tuple[float, float] = (10.0, 30.0)
     approach: float = 600.0
     warmup: float = 90.0
-    recording_id: int = 25
+    recording_id: int = SYNTHETIC_RECORDING_ID
     location_id: int = 1
 
     def __post_init__(self) -> None:

@@ -30,9 +30,10 @@ from ..roadmap import Lane, RoadMap
 from .drivers import DriverProfile
 from .inflow import Inflow
 from .network import Corridor, Network, SharedRegion, curve_speed_limit, polyline_stations
-from .scenario import Entry, TrafficScenario
+from .scenario import SYNTHETIC_RECORDING_ID, Entry, TrafficScenario
 from .tracks import TrackDraft
-from .traffic import Controls, Obstacles, Simulation, View
+from .traffic import Simulation
+from .traffic_data import Controls, Obstacles, View
 
 LANE_WIDTH = 3.5
 STOP_RADIUS = 12.0
@@ -100,7 +101,8 @@ class JunctionOptions:
         critical_gap: range (s) of the drivers' critical gaps at the stop line.
         vrus_per_hour: pedestrians and cyclists per hour on the sidewalks (a third of them cyclists).
         warmup: simulated time (s) before the first frame.
-        recording_id, location_id: as in inD's recordingMeta (location 1–4).
+        recording_id: default SYNTHETIC_RECORDING_ID, an id no real recording has; location_id: as in inD's
+            recordingMeta (location 1–4).
     """
 
     priority_demand: float = 500.0
@@ -111,7 +113,7 @@ class JunctionOptions:
     critical_gap: tuple[float, float] = (4.0, 6.0)
     vrus_per_hour: float = 90.0
     warmup: float = 40.0
-    recording_id: int = 7
+    recording_id: int = SYNTHETIC_RECORDING_ID
     location_id: int = 1
 
     def __post_init__(self) -> None:

@@ -25,8 +25,9 @@ from ..roadmap import Lane, RoadMap
 from .drivers import DriverProfile
 from .inflow import Inflow
 from .network import LEFT, RIGHT, Corridor, LaneChangeLink, Network, curve_speed_limit
-from .scenario import Entry, TrafficScenario
-from .traffic import Controls, Obstacles, Simulation, View
+from .scenario import SYNTHETIC_RECORDING_ID, Entry, TrafficScenario
+from .traffic import Simulation
+from .traffic_data import Controls, Obstacles, View
 
 ROAD_END = 1000.0
 RAMP_START, MERGE_START, MERGE_END, TAPER_END = 150.0, 450.0, 650.0, 690.0
@@ -75,7 +76,8 @@ class OnRampOptions:
         close_follower_share: share of drivers with a short desired time headway.
         speed_changes_per_minute: desired-speed changes per driver per minute.
         warmup: simulated time (s) before the first frame.
-        recording_id, location_id: as in exiD's recordingMeta (location 0–6).
+        recording_id: default SYNTHETIC_RECORDING_ID, an id no real recording has; location_id: as in exiD's
+            recordingMeta (location 0–6).
     """
 
     lanes: int = 3
@@ -87,7 +89,7 @@ class OnRampOptions:
     close_follower_share: float = 0.25
     speed_changes_per_minute: float = 0.5
     warmup: float = 60.0
-    recording_id: int = 39
+    recording_id: int = SYNTHETIC_RECORDING_ID
     location_id: int = 2
 
     def __post_init__(self) -> None:

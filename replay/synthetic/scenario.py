@@ -15,7 +15,12 @@ from .fleet import HEAVY_CLASSES, sample_classes, sample_sizes
 from .inflow import Inflow, entry_speed
 from .network import Network
 from .tracks import TrackDraft
-from .traffic import Arrivals, Controls, Simulation, View
+from .traffic import Simulation
+from .traffic_data import Arrivals, Controls, View
+
+#: The default recording id of generated recordings: one no real recording uses (highD 1–60, inD 0–32, exiD 0–92),
+#: so that generating into a copy of a real dataset never takes a real recording's file names.
+SYNTHETIC_RECORDING_ID = 99
 
 
 @dataclass

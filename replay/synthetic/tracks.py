@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..recording import Track
-from .traffic import TrafficLog
+from .traffic_data import TrafficLog
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,163 +18,24 @@ The state of each step is logged for vehicles inside their corridor's logged str
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-from .drivers import (DriverProfile, Drivers, free_road_acceleration, interaction_term, mobil_incentive,
-                      next_desired_speed, smooth_step)
-from .network import LEFT, RIGHT, Network
+from .drivers import (
+    DriverProfile,
+    Drivers,
+    free_road_acceleration,
+    interaction_term,
+    next_desired_speed,
+    smooth_step,
+)
+from .lane_changes import LaneChanges
+from .network import Network
+from .traffic_data import KEY_SPAN, Arrivals, Controls, TrafficLog, View
 
 #: Hardest braking (m/s²) any driver applies.
 MAX_DECEL = 8.0
-
-#: Sort-key spacing between corridors (m); stations stay far below it.
-KEY_SPAN = 1.0e5
-
-#: Ordinary drivers consider a lane change every this many steps (staggered by vehicle); urgent ones every step.
-MOBIL_PERIOD = 5
-
-#: Smallest bumper gap (m) a lane change may leave to the new leader and to the new follower.
-MIN_CHANGE_GAP = 2.0
-
-#: Two lane changes starting in the same step towards the same corridor must be this far apart (m).
-CHANGE_SEPARATION = 60.0
-
-
-@dataclass(frozen=True)
-class Arrivals:
-    """Vehicles a scenario adds in one step, each field (M,).
-
-    ``speed_ceiling`` (m/s) caps rises of the desired speed; ``max_lane_rank`` the lanes a vehicle may use
-    (0 = rightmost only); ``tag`` is the scenario's own label (route, origin).
-    """
-
-    corridor: np.ndarray
-    station: np.ndarray
-    speed: np.ndarray
-    vehicle_class: np.ndarray
-    length: np.ndarray
-    width: np.ndarray
-    drivers: Drivers
-    speed_ceiling: np.ndarray
-    max_lane_rank: np.ndarray
-    tag: np.ndarray
-
-
-@dataclass(frozen=True)
-class Obstacles:
-    """Virtual leaders the scenario imposes, K of them: ``vehicle`` (K,) view index, ``gap`` (K,) m from the
-    vehicle's front bumper, ``speed`` (K,) m/s, ``cause`` (K,) view index of the vehicle yielded to or −1.
-
-    ``braking`` (K,) m/s² makes an obstacle a stop point (speed 0) approached by constant deceleration instead
-    of IDM: the driver keeps going until stopping in time needs ¾ of ``braking``, then brakes with
-    v²/(2(s − 1 m)). NaN: an ordinary IDM leader.
-    """
-
-    vehicle: np.ndarray
-    gap: np.ndarray
-    speed: np.ndarray
-    cause: np.ndarray
-    braking: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.braking is None:
-            object.__setattr__(self, "braking", np.full(len(self.vehicle), np.nan))
-
-    @staticmethod
-    def none() -> Obstacles:
-        empty = np.zeros(0)
-        return Obstacles(empty.astype(np.int64), empty, empty, empty.astype(np.int64))
-
-    @staticmethod
-    def join(parts: Sequence[Obstacles]) -> Obstacles:
-        if not parts:
-            return Obstacles.none()
-        return Obstacles(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("vehicle", "gap", "speed",
-                                                                                     "cause", "braking")))
-
-
-@dataclass
-class Controls:
-    """The scenario's per-step instructions for the N vehicles of the view.
-
-    Attributes:
-        speed_cap: (N,) m/s upper bound on the desired speed.
-        obstacles: virtual leaders.
-        allow: (N, 2) whether a change to the LEFT / RIGHT is permitted.
-        change_bias: (N, 2) m/s² added to the MOBIL threshold per side (negative: keener).
-        urgent: (N,) consider lane changes every step.
-        change_steps: (N,) longest lane-change duration (steps) allowed now.
-        merge_wanted: (N,) record the vehicle that blocks a wanted lane change as one it yields to.
-        safe_decel: (N,) m/s², raises the driver's MOBIL b_safe (a merger running out of lane accepts more).
-    """
-
-    speed_cap: np.ndarray
-    obstacles: Obstacles
-    allow: np.ndarray
-    change_bias: np.ndarray
-    urgent: np.ndarray
-    change_steps: np.ndarray
-    merge_wanted: np.ndarray
-    safe_decel: np.ndarray
-
-    @staticmethod
-    def default(count: int) -> Controls:
-        return Controls(
-            speed_cap=np.full(count, np.inf),
-            obstacles=Obstacles.none(),
-            allow=np.ones((count, 2), dtype=bool),
-            change_bias=np.zeros((count, 2)),
-            urgent=np.zeros(count, dtype=bool),
-            change_steps=np.full(count, np.iinfo(np.int64).max),
-            merge_wanted=np.zeros(count, dtype=bool),
-            safe_decel=np.zeros(count),
-        )
-
-
-@dataclass(frozen=True, eq=False)
-class View:
-    """The active vehicles of one step (N of them, in slot order) and their same-corridor neighbours.
-
-    ``leader`` / ``follower`` are view indices (−1 none) on the vehicle's own corridor, ``target_leader`` on the
-    corridor it changes to; gaps are bumper to bumper (m, inf without a neighbour).
-    """
-
-    slots: np.ndarray
-    corridor: np.ndarray
-    station: np.ndarray
-    speed: np.ndarray
-    length: np.ndarray
-    target: np.ndarray
-    target_station: np.ndarray
-    leader: np.ndarray
-    leader_gap: np.ndarray
-    follower: np.ndarray
-    target_leader: np.ndarray
-    target_leader_gap: np.ndarray
-    keys: np.ndarray = field(repr=False)
-    entry_vehicle: np.ndarray = field(repr=False)
-    entry_corridor: np.ndarray = field(repr=False)
-    entry_station: np.ndarray = field(repr=False)
-
-    def __len__(self) -> int:
-        return len(self.slots)
-
-    def neighbours(self, corridor: np.ndarray, station: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Vehicles around points (corridor, station) (Q,): (leader, leader station, follower, follower station);
-        view indices −1 and stations ±inf where there is none."""
-        position = np.searchsorted(self.keys, corridor * KEY_SPAN + station, side="right")
-        count = len(self.keys)
-        ahead = np.minimum(position, count - 1)
-        behind = np.maximum(position - 1, 0)
-        has_ahead = (position < count) & (self.entry_corridor[ahead] == corridor)
-        has_behind = (position > 0) & (self.entry_corridor[behind] == corridor)
-        return (np.where(has_ahead, self.entry_vehicle[ahead], -1),
-                np.where(has_ahead, self.entry_station[ahead], np.inf),
-                np.where(has_behind, self.entry_vehicle[behind], -1),
-                np.where(has_behind, self.entry_station[behind], -np.inf))
 
 
 class Scenario(Protocol):
@@ -197,31 +58,7 @@ _LOG_FIELDS = ("step", "serial", "corridor", "station", "target", "target_statio
                "speed", "follow_leader", "follow_term", "follow_gap", "yield_to")
 
 
-@dataclass(frozen=True, eq=False)
-class TrafficLog:
-    """Everything the simulation recorded, as columns of R rows (one per logged vehicle and step), sorted by
-    (serial, step), plus per-vehicle facts indexed by serial and the event lists.
-
-    Row columns: step; serial (vehicle number in order of arrival); corridor, station (m); target corridor
-    (−1 unless changing lanes) and the level station on it (m); blend w ∈ [0, 1] of the lateral move and its
-    rate (1/s); speed (m/s); follow_leader (serial of the leader whose IDM interaction term is the largest, −1
-    none), follow_term (that term, m/s²), follow_gap (its true bumper gap, m); yield_to (serial of a vehicle
-    yielded to this step, −1 none).
-    Events: speed_changes (serial, step, old m/s, new m/s); lane_changes (serial, start step, end step, from
-    corridor, to corridor); cut_ins (cutter serial, new follower serial, start step, end step).
-    """
-
-    rows: dict[str, np.ndarray]
-    vehicle_class: np.ndarray
-    length: np.ndarray
-    width: np.ndarray
-    tag: np.ndarray
-    speed_changes: np.ndarray
-    lane_changes: np.ndarray
-    cut_ins: np.ndarray
-
-
-class Simulation:
+class Simulation(LaneChanges):
     """Vehicles of one scenario over time. Use ``run(steps, log_from_step)``; the RNG is the only randomness."""
 
     _SLOT_FIELDS = {
@@ -508,102 +345,6 @@ class Simulation:
         leader_serial = np.where(follow_leader >= 0, self.serial[slots[np.maximum(follow_leader, 0)]], -1)
         follow = (leader_serial, follow_term, gaps[rows, binding])
         return accel, desired, follow, yield_to
-
-    def _lane_changes_start(self, view: View, controls: Controls, accel: np.ndarray, desired: np.ndarray,
-                            yield_to: np.ndarray) -> None:
-        t = self.step_index
-        slots = view.slots
-        net = self.network
-        eligible = ((view.target < 0) & (t >= self.cooldown_until[slots])
-                    & (((self.serial[slots] + t) % MOBIL_PERIOD == 0) | controls.urgent))
-        candidates = np.flatnonzero(eligible & controls.allow.any(axis=1))
-        if not len(candidates):
-            return
-        best_side = np.full(len(candidates), -1)
-        best_score = np.full(len(candidates), -np.inf)
-        best_target = np.full(len(candidates), -1)
-        best_follower = np.full(len(candidates), -1)
-        blocker = np.full(len(candidates), -1)
-        k = candidates
-        fs = slots[k]
-        corridor, station, speed, length = view.corridor[k], view.station[k], view.speed[k], view.length[k]
-        own = (self.time_headway[fs], self.min_gap[fs], self.max_accel[fs], self.comfort_decel[fs])
-        free_all = free_road_acceleration(view.speed, desired, self.max_accel[slots], self.comfort_decel[slots])
-
-        def accel_behind(follower: np.ndarray, lead_speed: np.ndarray, gap: np.ndarray) -> np.ndarray:
-            """IDM acceleration of view vehicles ``follower`` (−1: none → 0) behind a leader."""
-            has = follower >= 0
-            f = np.maximum(follower, 0)
-            s = slots[f]
-            term = interaction_term(view.speed[f], lead_speed, gap, self.time_headway[s], self.min_gap[s],
-                                    self.max_accel[s], self.comfort_decel[s])
-            return np.where(has, free_all[f] - term, 0.0)
-
-        old_follower = view.follower[k]
-        own_leader = view.leader[k]
-        old_lead_speed = np.where(own_leader >= 0, view.speed[np.maximum(own_leader, 0)], 0.0)
-        of_gap_now = np.where(old_follower >= 0,
-                              station - view.station[np.maximum(old_follower, 0)]
-                              - 0.5 * (length + view.length[np.maximum(old_follower, 0)]), np.inf)
-        of_gap_after = np.where(own_leader >= 0, of_gap_now + length + view.leader_gap[k], np.inf)
-        of_old = accel_behind(old_follower, speed, of_gap_now)
-        of_new = np.where(own_leader >= 0, accel_behind(old_follower, old_lead_speed, of_gap_after),
-                          np.where(old_follower >= 0, free_all[np.maximum(old_follower, 0)], 0.0))
-        for side in (LEFT, RIGHT):
-            target = net.change_target(corridor, station, side)
-            allowed = (target >= 0) & controls.allow[k, side]
-            allowed &= net.lane_rank[np.maximum(target, 0)] <= self.max_rank[fs]
-            if not allowed.any():
-                continue
-            tgt = np.maximum(target, 0)
-            level = net.neighbour_station(corridor, station, tgt)
-            new_leader, leader_station, new_follower, follower_station = view.neighbours(tgt, level)
-            nl, nf = np.maximum(new_leader, 0), np.maximum(new_follower, 0)
-            gap_ahead = np.where(new_leader >= 0, leader_station - level - 0.5 * (length + view.length[nl]), np.inf)
-            gap_behind = np.where(new_follower >= 0,
-                                  level - follower_station - 0.5 * (length + view.length[nf]), np.inf)
-            lead_speed = np.where(new_leader >= 0, view.speed[nl], 0.0)
-            self_new = free_all[k] - np.where(new_leader >= 0, interaction_term(speed, lead_speed, gap_ahead, *own),
-                                              0.0)
-            nf_new = accel_behind(new_follower, speed, gap_behind)
-            nf_gap_old = np.where(new_leader >= 0, gap_behind + length + gap_ahead, np.inf)
-            nf_old = np.where(new_leader >= 0, accel_behind(new_follower, lead_speed, nf_gap_old),
-                              np.where(new_follower >= 0, free_all[nf], 0.0))
-            safe_decel = np.maximum(self.safe_decel[fs], controls.safe_decel[k])
-            safe = ((gap_ahead > MIN_CHANGE_GAP) & (gap_behind > MIN_CHANGE_GAP)
-                    & (nf_new >= -safe_decel) & (self_new >= -safe_decel))
-            incentive = mobil_incentive(self_new, accel[k], nf_new, nf_old, of_new, of_old, self.politeness[fs])
-            bias = self.profile.keep_right_bias if side == LEFT else -self.profile.keep_right_bias
-            score = incentive - (self.change_threshold[fs] + bias + controls.change_bias[k, side])
-            wanted = allowed & (score > 0)
-            unsafe_blocker = np.where(gap_behind <= MIN_CHANGE_GAP, new_follower,
-                                      np.where(nf_new < -safe_decel, new_follower, new_leader))
-            blocker = np.where(wanted & ~safe & (blocker < 0), unsafe_blocker, blocker)
-            better = wanted & safe & (score > best_score)
-            best_side = np.where(better, side, best_side)
-            best_score = np.where(better, score, best_score)
-            best_target = np.where(better, target, best_target)
-            best_follower = np.where(better, new_follower, best_follower)
-        blocked = controls.merge_wanted[k] & (best_side < 0) & (blocker >= 0) & (yield_to[k] < 0)
-        yield_to[k[blocked]] = self.serial[slots[blocker[blocked]]]
-        chosen = np.flatnonzero(best_side >= 0)
-        if not len(chosen):
-            return
-        order = chosen[np.lexsort((station[chosen], best_target[chosen]))]
-        last_target, last_station = -1, -np.inf
-        for i in order:
-            level = station[i]
-            if best_target[i] == last_target and level - last_station < CHANGE_SEPARATION:
-                continue
-            last_target, last_station = best_target[i], level
-            slot = fs[i]
-            self.change_target[slot] = best_target[i]
-            self.change_start[slot] = t
-            steps = int(max(10, min(self.lane_change_steps[slot], controls.change_steps[k[i]])))
-            self.change_steps[slot] = steps
-            if best_follower[i] >= 0:
-                self._cut_ins.append((int(self.serial[slot]), int(self.serial[slots[best_follower[i]]]), t,
-                                      t + steps))
 
     def _record(self, view: View, follow: tuple[np.ndarray, ...], yield_to: np.ndarray) -> None:
         changing = view.target >= 0

@@ -1,0 +1,96 @@
+"""What the agents get after a decision interval of the PettingZoo environment (``pettingzoo_env`` module
+docstring): the interval's outcome (with the values captured at the last recorded frame of replayed agents whose
+log ends inside the interval), why agents leave, their observations and their infos.
+
+``IntervalResults`` is a base class of ``SimCARSParallelEnv``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .world import METRICS, Outcome
+
+__all__ = ["IntervalResults"]
+
+
+class IntervalResults:
+    """The interval-result methods of ``SimCARSParallelEnv`` (see the module docstring)."""
+
+    def _capture_rows(self, rows: np.ndarray, frame: int, following: int):
+        """Replayed agents whose log ends strictly inside (frame, following): frame → rows (None if none)."""
+        if self.controlled:
+            return None
+        ends = self._log_end[rows]
+        inside = (ends > frame) & (ends < following)
+        if not inside.any():
+            return None
+        capture: dict[int, list[int]] = {}
+        for a, end in zip(rows[inside], ends[inside]):
+            capture.setdefault(int(end), []).append(int(a))
+        return capture
+
+    def _snapshot_of(self, a: int) -> tuple:
+        """Outcome values and observation of agent row ``a`` at the current frame (its last recorded frame)."""
+        outcome = self.world.outcome([int(self.agent_ids[a])])
+        base = self._arrays["lt_base"][a]
+        values = (int(outcome.lane_transitions[0, 0]) - int(base), float(outcome.final_speed[0, 0]),
+                  float(outcome.dist_headway[0, 0]), float(outcome.max_env_force[0, 0]))
+        observation = self._observation.observe(self.world, self._columns[[a]], self._arrays["lane_goal"][[a]])[0]
+        return values, observation
+
+    def _interval_outcome(self, rows: np.ndarray, captured: dict) -> Outcome:
+        """(K,) outcome of the live agents ``rows`` over the interval (``rewards``)."""
+        raw = self.world.outcome(self.agent_ids[rows].tolist())
+        lt = raw.lane_transitions[0] - self._arrays["lt_base"][rows]
+        fs, dh, mef = raw.final_speed[0].copy(), raw.dist_headway[0].copy(), raw.max_env_force[0].copy()
+        if captured:
+            position = {int(a): k for k, a in enumerate(rows)}
+            for a, (values, _) in captured.items():
+                k = position[a]
+                lt[k], fs[k], dh[k], mef[k] = values
+        return Outcome(lane_transitions=lt, final_speed=fs, dist_headway=dh, max_env_force=mef,
+                       action_done=raw.action_done[0], present=raw.present[0], body_ids=raw.body_ids,
+                       frame=raw.frame)
+
+    def _ends(self, rows: np.ndarray, outcome: Outcome, frame: int) -> dict[int, str]:
+        """Why agents ``rows`` leave at decision ``frame`` (row → reason), for those that do."""
+        if self.controlled:
+            crashed = outcome.max_env_force > self.config.crash_force
+            ends = dict.fromkeys(rows[crashed].tolist(), "crash")
+            lanes = self.world.state.lanes[0, self._columns[rows]]
+            if self.config.terminate_off_road and lanes.shape[1]:
+                ends.update(dict.fromkeys(rows[~lanes.any(axis=1) & ~crashed].tolist(), "off_road"))
+        else:
+            ends = dict.fromkeys(rows[self._log_end[rows] <= frame].tolist(), "log_end")
+        if frame >= self.frames.end:
+            for a in rows.tolist():
+                ends.setdefault(a, "episode_end")
+        return ends
+
+    def _observe(self, rows: np.ndarray, captured: dict | None = None) -> dict[str, np.ndarray]:
+        if len(rows) == 0:
+            return {}
+        values = self._observation.observe(self.world, self._columns[rows], self._arrays["lane_goal"][rows])
+        names = self.possible_agents
+        result = dict(zip([names[a] for a in rows.tolist()], values))
+        for a, (_, observation) in (captured or {}).items():
+            result[names[a]] = observation
+        return result
+
+    def _infos(self, rows: np.ndarray, names: list[str], frame: int, metrics: np.ndarray, outcome: Outcome,
+               captured: dict, ends: dict) -> dict:
+        """infos of the agents ``rows`` (named ``names``) after a step (module docstring)."""
+        frames = [int(self._log_end[a]) if a in captured else frame for a in rows.tolist()] if captured \
+            else [frame] * len(rows)
+        m0, m1, m2, m3, m4 = METRICS
+        infos = {}
+        for name, track, at, (r0, r1, r2, r3, r4), lt, fs, dh, mef in zip(
+                names, self.agent_ids[rows].tolist(), frames, metrics.tolist(), outcome.lane_transitions.tolist(),
+                outcome.final_speed.tolist(), outcome.dist_headway.tolist(), outcome.max_env_force.tolist()):
+            infos[name] = {"track_id": track, "frame": at, "metrics": {m0: r0, m1: r1, m2: r2, m3: r3, m4: r4},
+                           "outcome": {"lane_transitions": lt, "final_speed": fs, "headway": dh,
+                                       "max_env_force": mef}}
+        for a, end in ends.items():
+            infos[self.possible_agents[a]]["end"] = end
+        return infos
