@@ -188,6 +188,10 @@ def _changed(current, options: object, prefix: str):
     return replace(current, **changes)
 
 
+#: What an option of each type of ``_checked`` must be, as its error message says.
+_WANTED: dict[object, str] = {bool: "true or false", float: "a number", str: "a string"}
+
+
 def _checked(name: str, hint: object, value: object) -> object:
     """``value`` of the option ``name`` of type ``hint`` (bool, float, str or float | None), ints as floats and
     ``"none"`` as None; ConfigError if it has another type."""
@@ -199,5 +203,5 @@ def _checked(name: str, hint: object, value: object) -> object:
         return value
     if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value)
-    wanted = {bool: "true or false", float: "a number", str: "a string"}[kind] + (' or "none"' if optional else "")
+    wanted = _WANTED[kind] + (' or "none"' if optional else "")
     raise ConfigError(f"{name} must be {wanted}, got {value!r}")

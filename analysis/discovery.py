@@ -4,7 +4,7 @@ both at 1).
 
     for every affected agent E of the agents, every action i ≥ 0 of E (start t_a, horizon H):
         learn E's reward profile for action i from the recorded state (``profiles``)
-        for every other agent C with an action k ≥ 0 in force at t_a (``twins.causing_action``):
+        for every other agent C with an action k ≥ 0 in force at t_a (``twin_pairs.causing_action``):
             twin-world test of (C, k) → (E, i); a link if d_a(best, best') > λ_a
         (every candidate of every affected action in all its twin worlds is simulated in ONE World, stepped once
         per frame through the scene: ``twins.TwinSweep``)

@@ -31,6 +31,7 @@ evaluator are reported too.
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import json
 import math
@@ -38,7 +39,6 @@ import os
 import re
 import statistics
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from simcars.replay import ConfigError, SceneError, read_json_object
@@ -50,7 +50,7 @@ NOT_SCENE_FILES = frozenset({"failures.json", "simcars-run.json"})
 _THRESHOLD_FOLDER = re.compile(r"^(?:lambda|λ)?[_=-]?([0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)$")
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class SceneLinks:
     """The links one analysis reported for one convoy scene.
 
@@ -139,7 +139,7 @@ def _causal_links(path: Path, data: dict, field: str) -> list[tuple[int, int]]:
     if not isinstance(links_object, dict):
         raise SceneError(f"{path}: key '{field}' must be an object {{\"<cause id>\": [effect ids]}}, "
                          f"got {type(links_object).__name__}")
-    links = []
+    links: list[tuple[int, int]] = []
     for cause_text, effects in links_object.items():
         cause = _identifier(path, f"{field}", cause_text)
         if not isinstance(effects, list):
@@ -149,7 +149,7 @@ def _causal_links(path: Path, data: dict, field: str) -> list[tuple[int, int]]:
     return links
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Counts:
     """Confusion counts of links (pooled or of one scene) and the metrics they give."""
 
@@ -272,7 +272,7 @@ def _mean_stdev(values: Sequence[float]) -> dict:
             "stdev": statistics.stdev(values) if len(values) > 1 else None}
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Evaluation:
     """Pooled evaluation of one group of scene results (one threshold of one twin form, or one folder)."""
 
@@ -386,15 +386,15 @@ def group_results(scenes: Iterable[SceneLinks]) -> list[tuple[str, list[SceneLin
     return result
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Report:
     """Evaluations of every group, ROC points and the best threshold by F1 per twin form."""
 
     field: str
     counting: str
     evaluations: tuple[Evaluation, ...]
-    roc: dict[str, list[dict]] = field(default_factory=dict)
-    best: dict[str, dict] = field(default_factory=dict)
+    roc: dict[str, list[dict]] = dataclasses.field(default_factory=dict)
+    best: dict[str, dict] = dataclasses.field(default_factory=dict)
     not_results: tuple[Path, ...] = ()
 
     def to_json(self) -> dict:

@@ -246,9 +246,9 @@ def twin_world_figure(recording: Recording, analysis, link, *, margin: float = M
     x, y, heading = paths.cause["counterfactual"][0]
     _draw_box(ax, (x, y), heading, cause.length, cause.width, "none", "box-cause-counterfactual", None,
               edgecolor=CAUSE_COLOUR, linewidth=1.4, linestyle=":")
-    for body, vehicle, colour, scale, worlds in (("affected", a, AFFECTED_COLOUR, 1.0, paths.affected),
+    for role, vehicle, colour, scale, worlds in (("affected", a, AFFECTED_COLOUR, 1.0, paths.affected),
                                                  ("cause", c, CAUSE_COLOUR, 0.7, paths.cause)):
-        _draw_paths(ax, body, recording.track(vehicle), colour, scale, worlds)
+        _draw_paths(ax, role, recording.track(vehicle), colour, scale, worlds)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

@@ -267,7 +267,7 @@ class LearntProfile:
     def dominant_metric(self) -> str | None:
         """The metric with the largest positive contribution at the best candidate (None if none is positive)."""
         metrics = {k: v for k, v in self.contributions.items() if k != "bias" and v > 0 and math.isfinite(v)}
-        return max(metrics, key=metrics.get) if metrics else None
+        return max(metrics, key=metrics.__getitem__) if metrics else None
 
     def as_dict(self, frame_rate: float = 25.0, first_frame: int = 0) -> dict:
         """Plain JSON-able values (times in seconds since ``first_frame``)."""

@@ -237,6 +237,7 @@ class TwinSweep:
             job.world_steps += len(job.rows)
             forking = self._forking(job)
             if forking.any():
+                assert before is not None, "live is not empty"
                 count = len(job.base)
                 positions = offset + np.arange(len(mine))
                 forks.append((job, self._fork(job, forking, before, positions[:count], positions[count:])))
@@ -278,8 +279,7 @@ class TwinSweep:
                 shaped[name][job.fork_keys[0] + 1, job.fork_keys[1]] = forked[name]
             if shared is not None:
                 shaped[name][w + 1, k] = shared[name]
-        outcome = Outcome(*(shaped[name] for name in fields[:-1]), body_ids=np.array([agent]), frame=self.world.frame,
-                          max_fault_force=shaped["max_fault_force"])
+        outcome = Outcome(**shaped, body_ids=np.array([agent]), frame=self.world.frame)
         return Plan(job.candidates, outcome, reward_features(outcome, self.metrics), None, None)
 
     def _record_crashes(self) -> None:
@@ -297,11 +297,10 @@ class TwinSweep:
             row, c = rows[n], columns[n]
             others = np.flatnonzero(s.present[row] == 1)
             others = others[others != c]
-            hit = boxes_overlap(*(np.full(len(others), v) for v in (s.px[row, c], s.py[row, c], s.cos_h[row, c],
-                                                                      s.sin_h[row, c], half_length[c],
-                                                                      half_width[c])),
-                                s.px[row, others], s.py[row, others], s.cos_h[row, others], s.sin_h[row, others],
-                                half_length[others], half_width[others])
+            a_px, a_py, a_cos, a_sin, a_hl, a_hw = (np.full(len(others), v) for v in (
+                s.px[row, c], s.py[row, c], s.cos_h[row, c], s.sin_h[row, c], half_length[c], half_width[c]))
+            hit = boxes_overlap(a_px, a_py, a_cos, a_sin, a_hl, a_hw, s.px[row, others], s.py[row, others],
+                                s.cos_h[row, others], s.sin_h[row, others], half_length[others], half_width[others])
             self._crashes[keys[n]] = frozenset(int(i) for i in self.world.body_ids[others[hit]]) or frozenset({None})
 
     def _crashed(self, job: _Job) -> np.ndarray:

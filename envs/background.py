@@ -129,7 +129,7 @@ class TrackBackground(Background):
 
     name = "track"
 
-    def __init__(self, world, columns, frames, params=None):
+    def __init__(self, world, columns, frames, params=None) -> None:
         from .world import ExtractionParams
 
         super().__init__(world, columns)
@@ -238,9 +238,9 @@ class ReactiveBackground(Background):
             return
         best = self._plan(world, frame, planned, candidates, context)
         ids = [int(world.body_ids[c]) for c in planned]
-        world.do_many(ids, Action(*(np.array([getattr(b, name) for b in best], dtype=np.float64)
-                                    for name in ("speed", "speed_frame")),
-                                  np.array([int(b.lane) for b in best], dtype=np.int64),
+        speed, speed_frame = (np.array([getattr(b, name) for b in best], dtype=np.float64)
+                              for name in ("speed", "speed_frame"))
+        world.do_many(ids, Action(speed, speed_frame, np.array([int(b.lane) for b in best], dtype=np.int64),
                                   np.array([float(b.lane_frame) for b in best])), frame)
 
     def _plan(self, world, frame: int, planned: list[int], candidates: list[Candidates], context: np.ndarray):
@@ -265,9 +265,10 @@ class ReactiveBackground(Background):
         for p, cands in enumerate(candidates):
             block = slice(offset, offset + len(cands))
             offset += len(cands)
-            single = Outcome(*(np.asarray(getattr(outcome, name))[block, p][None, :] for name in
-                               ("lane_transitions", "final_speed", "dist_headway", "max_env_force", "action_done",
-                                "present")), body_ids=outcome.body_ids[p:p + 1], frame=outcome.frame)
+            lt, fs, dh, mef, done, present = (np.asarray(getattr(outcome, name))[block, p][None, :] for name in
+                                              ("lane_transitions", "final_speed", "dist_headway", "max_env_force",
+                                               "action_done", "present"))
+            single = Outcome(lt, fs, dh, mef, done, present, body_ids=outcome.body_ids[p:p + 1], frame=outcome.frame)
             values = rewards(reward_features(single, self.profile), self.profile)
             best.append(cands.action(int(first_best(values)[0])))
         return best

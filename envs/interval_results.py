@@ -7,15 +7,34 @@ log ends inside the interval), why agents leave, their observations and their in
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .world import METRICS, Outcome
+from .world import METRICS, Outcome, World
+
+if TYPE_CHECKING:
+    from .env_config import EnvConfig
+    from .env_data import EpisodeFrames
+    from .observations import KinematicsObservation
 
 __all__ = ["IntervalResults"]
 
 
 class IntervalResults:
     """The interval-result methods of ``SimCARSParallelEnv`` (see the module docstring)."""
+
+    # The attributes of the environment (``SimCARSParallelEnv._setup``) used here.
+    config: EnvConfig
+    frames: EpisodeFrames
+    controlled: bool
+    world: World
+    agent_ids: np.ndarray
+    possible_agents: list[str]
+    _columns: np.ndarray
+    _log_end: np.ndarray
+    _observation: KinematicsObservation
+    _arrays: dict[str, np.ndarray]
 
     def _capture_rows(self, rows: np.ndarray, frame: int, following: int):
         """Replayed agents whose log ends strictly inside (frame, following): frame → rows (None if none)."""

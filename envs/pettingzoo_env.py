@@ -91,11 +91,12 @@ class EnvSnapshot:
 class SimCARSParallelEnv(IntervalResults, ParallelEnv):
     """See the module docstring. Build with ``parallel_env(...)``."""
 
-    metadata = {"name": "simcars_parallel_v0", "render_modes": ["human", "rgb_array"], "render_fps": 5,
-                "is_parallelizable": True}
+    metadata: dict[str, Any] = {"name": "simcars_parallel_v0", "render_modes": ["human", "rgb_array"],
+                                "render_fps": 5, "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, **options):
         config = make_config(options, "parallel")
+        window: tuple[int, int] | None
         if config.agents == "scene":
             if config.recording is not None or config.data_dir is not None:
                 raise ConfigError("agents='scene' reads the scene's trimmed recording (option 'scene'); do not pass "

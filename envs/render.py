@@ -17,10 +17,15 @@ and agents not (yet / any more) live grey.
 from __future__ import annotations
 
 import os
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .world import INT, REAL
+
+if TYPE_CHECKING:
+    import pygame
 
 __all__ = ["ROLE_COLOURS", "Renderer", "box_corners"]
 
@@ -38,7 +43,7 @@ _PX, _PY, _COS, _SIN = (REAL[k] for k in ("px", "py", "cos_h", "sin_h"))
 _PRESENT = INT["present"]
 
 
-def _pygame():
+def _pygame() -> ModuleType | None:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
         import pygame
@@ -74,9 +79,8 @@ class Renderer:
         self._map_centre = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2])
         fit = 0.95 * min(self.width / max(xmax - xmin, 1.0), self.height / max(ymax - ymin, 1.0))
         self._map_scale = self.scale_option or fit
-        self._static = None
-        self._screen = None
-        self._clock = None
+        self._static: _PygameCanvas | _NumpyCanvas | None = None
+        self._window: tuple[pygame.Surface, pygame.time.Clock] | None = None     # screen and clock (human mode)
         self._font = None
 
     # ----------------------------------------------------------------------------------------------- drawing
@@ -137,20 +141,22 @@ class Renderer:
 
     def _show(self, canvas) -> None:
         pygame = self.pygame
-        if self._screen is None:
+        assert pygame is not None               # human mode, which needs pygame (``__init__``)
+        if self._window is None:
             pygame.display.init()
             pygame.display.set_caption("SimCARS")
-            self._screen = pygame.display.set_mode((self.width, self.height))
-            self._clock = pygame.time.Clock()
+            self._window = pygame.display.set_mode((self.width, self.height)), pygame.time.Clock()
+        screen, clock = self._window
         pygame.event.pump()
-        self._screen.blit(canvas.surface, (0, 0))
+        screen.blit(canvas.surface, (0, 0))
         pygame.display.flip()
-        self._clock.tick(self.fps)
+        clock.tick(self.fps)
 
     def close(self) -> None:
-        if self._screen is not None:
+        if self._window is not None:
+            assert self.pygame is not None      # a window opens in human mode only
             self.pygame.display.quit()
-            self._screen = None
+            self._window = None
 
 
 def box_corners(x, y, c, s, length, width) -> np.ndarray:

@@ -83,9 +83,10 @@ class ProfileTable:
             return reward_features(outcome, self.profiles[0])
         out = np.empty((len(rows), len(METRICS)))
         for k, row in enumerate(rows):
-            single = Outcome(*(np.asarray(getattr(outcome, name))[k:k + 1] for name in
-                               ("lane_transitions", "final_speed", "dist_headway", "max_env_force", "action_done",
-                                "present")), body_ids=outcome.body_ids[k:k + 1], frame=outcome.frame)
+            lt, fs, dh, mef, done, present = (np.asarray(getattr(outcome, name))[k:k + 1] for name in
+                                              ("lane_transitions", "final_speed", "dist_headway", "max_env_force",
+                                               "action_done", "present"))
+            single = Outcome(lt, fs, dh, mef, done, present, body_ids=outcome.body_ids[k:k + 1], frame=outcome.frame)
             out[k] = reward_features(single, self.profiles[row])[0]
         return out
 

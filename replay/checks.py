@@ -6,14 +6,15 @@ The physical bounds are shared by every dataset (docs/datasets.md, Common conven
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from .errors import RecordingFormatError
 
-__all__ = ["MAX_COORDINATE_M", "MAX_SIZE_M", "MAX_SPEED_MS", "check_bounds", "expect", "fail_first"]
+__all__ = ["MAX_COORDINATE_M", "MAX_SIZE_M", "MAX_SPEED_MS", "RowMessage", "check_bounds", "expect", "fail_first"]
 
 #: Physically possible values: positions within 1e6 m of the origin, speeds up to 150 m/s, box sizes up to 30 m.
 MAX_COORDINATE_M = 1e6
@@ -21,7 +22,14 @@ MAX_SPEED_MS = 150.0
 MAX_SIZE_M = 30.0
 
 
-def fail_first(path: Path, column: str, bad: np.ndarray, describe: Callable[[int], str]) -> None:
+class RowMessage(Protocol):
+    """The message of a 0-based data row. A protocol, not ``Callable[[int], str]``, so that lambdas that bind a
+    loop variable as a default argument (``lambda r, values=values: ...``) type-check too."""
+
+    def __call__(self, row: int, /) -> str: ...
+
+
+def fail_first(path: Path, column: str, bad: np.ndarray, describe: RowMessage) -> None:
     """RecordingFormatError at the first True of ``bad`` (one bool per data row), if any, with the message
     ``describe(row)`` of that 0-based row."""
     if np.any(bad):

@@ -47,8 +47,9 @@ def highd_road_map(upper_markings: Sequence[float], lower_markings: Sequence[flo
         top, bottom = upper[k - 2], upper[k - 1]          # image y: the median side is the larger y
         lanes.append(Lane(
             id=k,
-            left_boundary=[(x1, -bottom), (x0, -bottom)],  # towards −x: the driver's left is the median side
-            right_boundary=[(x1, -top), (x0, -top)],
+            # towards −x: the driver's left is the median side
+            left_boundary=np.array([(x1, -bottom), (x0, -bottom)]),
+            right_boundary=np.array([(x1, -top), (x0, -top)]),
             left_id=k + 1 if k < last_upper else None,
             right_id=k - 1 if k > first_upper else None,
             change_left=k < last_upper,
@@ -61,8 +62,9 @@ def highd_road_map(upper_markings: Sequence[float], lower_markings: Sequence[flo
         top, bottom = lower[k - first_lower], lower[k - first_lower + 1]
         lanes.append(Lane(
             id=k,
-            left_boundary=[(x0, -top), (x1, -top)],        # towards +x: the driver's left is the median side
-            right_boundary=[(x0, -bottom), (x1, -bottom)],
+            # towards +x: the driver's left is the median side
+            left_boundary=np.array([(x0, -top), (x1, -top)]),
+            right_boundary=np.array([(x0, -bottom), (x1, -bottom)]),
             left_id=k - 1 if k > first_lower else None,
             right_id=k + 1 if k < last_lower else None,
             change_left=k > first_lower,
@@ -78,6 +80,7 @@ def highd_markings(road_map: RoadMap) -> tuple[list[float], list[float]]:
     upper: set[float] = set()
     lower: set[float] = set()
     for lane in road_map.lanes.values():
+        assert lane.centre is not None  # Lane.__post_init__ derives it
         if lane.centre[-1, 0] < lane.centre[0, 0]:
             side = upper
         else:

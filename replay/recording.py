@@ -109,6 +109,7 @@ class Track:
             return None
         if lo == 0 and hi == len(self.frames):
             return self
+        assert self.lane_ids is not None  # __post_init__ fills it
         return replace(
             self,
             frames=self.frames[lo:hi],

@@ -121,6 +121,7 @@ class Lane:
     def project(self, point: np.ndarray) -> LanePoint:
         """Project ``point`` (2,) on the centre line; the first and last segments extend beyond the ends."""
         p = np.asarray(point, dtype=np.float64)
+        assert self.centre is not None  # __post_init__ derives it
         starts, ends = self.centre[:-1], self.centre[1:]
         seg = ends - starts
         seg_len2 = np.einsum("ij,ij->i", seg, seg)

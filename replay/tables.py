@@ -32,6 +32,9 @@ from .errors import RecordingFormatError
 
 Kind = Literal["int", "float", "str"]
 
+#: A value of a one-row table (recordingMeta) as Python: int, float or str by its column's kind.
+MetaValue = int | float | str
+
 #: Largest magnitude up to which float64 holds every integer exactly.
 MAX_EXACT_INTEGER = 2.0**53
 

@@ -1,5 +1,5 @@
-"""The house rules, checked by the test command: the layer contracts of pyproject.toml (import-linter) and ruff's
-rules."""
+"""The house rules, checked by the test command: the layer contracts of pyproject.toml (import-linter), ruff's rules
+and mypy's type check."""
 
 import importlib
 import shutil
@@ -38,6 +38,15 @@ def test_import_contracts_hold(tmp_path):
 
 def test_ruff_finds_nothing():
     result = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", str(ROOT)], cwd=ROOT,
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_mypy_finds_nothing(tmp_path):
+    """Every annotated function of the package type-checks (pyproject's ``[tool.mypy]``)."""
+    result = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(ROOT / "pyproject.toml"),
+                             "--cache-dir", str(tmp_path / "cache"), "-p", "simcars"],
+                            cwd=_package_tree(tmp_path), env={"PYTHONPATH": str(tmp_path), "PATH": ""},
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 

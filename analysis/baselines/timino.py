@@ -134,7 +134,7 @@ def _causal_order(window: np.ndarray, alpha: float) -> tuple[list[tuple[int, tup
     """Sinks in the order found, each with its candidate parents (the variables still remaining then), and the
     variables left undecided (none if the search reached a single variable)."""
     remaining = list(range(window.shape[2]))
-    sinks = []
+    sinks: list[tuple[int, tuple[int, ...]]] = []
     while len(remaining) > 1:
         p_values = [_sink_pvalue(window, k, remaining) for k in remaining]
         best = int(np.argmax(p_values))

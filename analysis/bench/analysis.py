@@ -19,7 +19,7 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from simcars.analysis import AnalysisConfig, analyse_scene
+from simcars.analysis import AnalysisConfig, SceneAnalysis, analyse_scene
 from simcars.replay import load_scene
 
 __all__ = ["bench_analysis", "format_bench_analysis"]
@@ -35,26 +35,27 @@ def bench_analysis(scene_paths: Iterable[str | Path] | None = None, config: Anal
     if scene_paths is None:
         from simcars.replay import builtin_scenes_dir
         scene_paths = sorted(builtin_scenes_dir().glob("scene-*.json"))
-    rows = []
+    rows: list[dict] = []
     for path in scene_paths:
         meta, recording = load_scene(path)
-        best = None
+        best: tuple[float, float, SceneAnalysis] | None = None
         for _ in range(max(1, int(repeats))):
             tic, cpu = time.perf_counter(), time.process_time()
             analysis = analyse_scene(recording, meta.agent_ids, config, meta=meta)
             elapsed, cpu = time.perf_counter() - tic, time.process_time() - cpu
             if best is None or elapsed < best[0]:
                 best = (elapsed, cpu, analysis)
+        assert best is not None, "at least one repeat"
         elapsed, cpu, analysis = best
         rows.append({"scene": Path(path).name, "agents": len(meta.agent_ids), "bodies": len(recording.tracks),
                      "seconds": elapsed, "cpu_seconds": cpu, "breakdown": dict(analysis.timing),
                      "stats": dict(analysis.stats),
                      "links": {str(k): v for k, v in analysis.links.items()}})
     totals = [row["seconds"] for row in rows]
-    cpu = [row["cpu_seconds"] for row in rows]
+    cpu_times = [row["cpu_seconds"] for row in rows]
     return {"scenes": rows, "median_s": statistics.median(totals) if totals else None,
             "mean_s": statistics.fmean(totals) if totals else None,
-            "median_cpu_s": statistics.median(cpu) if cpu else None, "target_median_s": 1.0,
+            "median_cpu_s": statistics.median(cpu_times) if cpu_times else None, "target_median_s": 1.0,
             "config": config.as_dict()}
 
 

@@ -172,6 +172,7 @@ def _score_folder(files: Sequence[Path], method: str, setting: str, threshold: f
     scenes = [read_scene_links(path, field) for path in files]
     evaluation = evaluate(scenes)
     pooled, directed = evaluation.counts, evaluation.directed
+    assert directed is not None, "the clean counting (not legacy) has the directed counts"
     adjacent = aggregate([score_scene(*_agent_edges(scene)) for scene in scenes])["adjacent"]
     return {"method": method, "setting": setting, "threshold": threshold, "scenes": len(scenes),
             "pooled": {"tp": pooled.tp, "fp": pooled.fp, "fn": pooled.fn, "tn": pooled.tn,

@@ -82,9 +82,11 @@ def highway_env_rate(seconds: float = 3.0) -> dict[str, float] | None:
     try:
         import gymnasium as gym
         import highway_env  # noqa: F401  (registers the environments)
+        from highway_env.envs.common.abstract import AbstractEnv
     except ImportError:
         return None
     env = gym.make("highway-fast-v0")
+    highway: AbstractEnv = env.unwrapped
     env.action_space.seed(0)
     env.reset(seed=0)
     for _ in range(5):                                                 # warm-up
@@ -95,11 +97,11 @@ def highway_env_rate(seconds: float = 3.0) -> dict[str, float] | None:
     while time.perf_counter() - start < seconds:
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         steps += 1
-        vehicles += len(env.unwrapped.road.vehicles)
+        vehicles += len(highway.road.vehicles)
         if terminated or truncated:
             env.reset()
     elapsed = time.perf_counter() - start
-    config = env.unwrapped.config
+    config = highway.config
     step_s = 1.0 / config["policy_frequency"]
     env.close()
     rate = vehicles / elapsed

@@ -96,7 +96,7 @@ def _lane_tracks(rng: np.random.Generator, frames: int, lane: int, direction: in
     interval = FRAME_RATE * 60 / VEHICLES_PER_MINUTE_AND_LANE
     entries = np.arange(-crossing, frames, interval)
     sign = 1.0 if direction == 2 else -1.0
-    tracks = []
+    tracks: list[Track] = []
     for entry in entries:
         first, last = max(1, math.ceil(entry)), min(frames, math.floor(entry + crossing))
         if last < first:
@@ -165,4 +165,4 @@ def bench_io(minutes: float = 17.0, seed: int = 0, workdir: str | os.PathLike | 
 
 
 if __name__ == "__main__":
-    print(json.dumps(bench_io(*(float(a) for a in sys.argv[1:2])), indent=2))
+    print(json.dumps(bench_io(float(sys.argv[1])) if len(sys.argv) > 1 else bench_io(), indent=2))

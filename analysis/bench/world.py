@@ -81,12 +81,14 @@ def highway_env_rate(vehicles: int, steps: int) -> tuple[float, int] | None:
     try:
         import gymnasium as gym
         import highway_env  # noqa: F401  (registers the environments)
+        from highway_env.envs.common.abstract import AbstractEnv
     except ImportError:
         return None
     env = gym.make("highway-v0", config={"vehicles_count": vehicles - 1, "lanes_count": 3,
                                          "simulation_frequency": 25, "duration": 10_000})
     env.reset(seed=0)
-    road = env.unwrapped.road
+    highway: AbstractEnv = env.unwrapped
+    road = highway.road
     count = len(road.vehicles)
     dt = 1.0 / 25
     road.act()

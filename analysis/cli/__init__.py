@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import logging
 import signal
 import sys
@@ -54,7 +55,7 @@ def _tolerant_console() -> None:
     """Let stdout and stderr write any text whatever their encoding (a C locale, a cp1252 console or redirect):
     characters the encoding lacks are written as backslash escapes instead of raising UnicodeEncodeError."""
     for stream in (sys.stdout, sys.stderr):
-        if callable(getattr(stream, "reconfigure", None)):
+        if isinstance(stream, io.TextIOWrapper):
             stream.reconfigure(errors="backslashreplace")
 
 

@@ -64,12 +64,13 @@ def _render_source(args: argparse.Namespace):
         raise ConfigError("give exactly one of --scene META_JSON or --recording DIR:ID")
     if args.scene is not None:
         recording, meta = load_task(scene_tasks([args.scene], dataset=args.dataset, map_path=args.map)[0])
+        assert meta is not None, "load_task gives the meta of a scene task"
         first, last = recording.frame_range
         return (recording, first if args.start is None else args.start, last if args.end is None else args.end,
                 meta.agent_ids)
-    directory, recording = recording_argument(args.recording)
-    task, full = window_task(directory, recording, args.start, args.end, dataset=args.dataset, map_path=args.map)
-    window = recording_window(full, task.first_frame, task.last_frame)     # what analyse reads of it
+    directory, recording_id = recording_argument(args.recording)
+    task, full = window_task(directory, recording_id, args.start, args.end, dataset=args.dataset, map_path=args.map)
+    window = recording_window(full, *task.frames)     # what analyse reads of it
     return window, *window.frame_range, ()
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from simcars.replay import SceneError
+
 from .protocol import AnalysisRequest, ThresholdResult
 
 
@@ -16,6 +18,8 @@ def analyse_with_core(request: AnalysisRequest, figures: bool = False) -> list[T
 
     config = request.config.replace(threshold=min(request.thresholds), twin=request.twin)
     if request.window is None:
+        if request.agent_ids is None:
+            raise SceneError("the request of a scene names no agents (agent_ids is None)")
         analysis = discovery.analyse_scene(request.recording, request.agent_ids, config, meta=request.meta)
     else:
         first, last = request.window

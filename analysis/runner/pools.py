@@ -19,12 +19,13 @@ def _locally(pending: Pending, settings: RunSettings, analyse: AnalyseFunction,
              preloaded: dict[str, Recording]) -> Results:
     """The ``local`` engine: in this process for one job (or one task), else a process pool of ``jobs``
     (``_in_pools``)."""
-    if settings.jobs == 1 or len(pending) <= 1:
+    jobs = settings.jobs or 1                    # RunSettings makes None 1 for this engine
+    if jobs == 1 or len(pending) <= 1:
         for task, needed in pending:
             yield task, _run_task_or_failure(task, needed, analyse, preloaded.get(task.name), settings.include_time,
                                              settings.config)
         return
-    yield from _in_pools(pending, settings.jobs, analyse, settings.include_time, settings.config)
+    yield from _in_pools(pending, jobs, analyse, settings.include_time, settings.config)
 
 
 def _in_pools(pending: Pending, jobs: int, analyse: AnalyseFunction, include_time: bool,
@@ -126,5 +127,6 @@ def _die_with(lifeline) -> None:
 def _worker_task(task: SceneTask, needed: dict[str, tuple[float, ...]], analyse: AnalyseFunction,
                  include_time: bool, config: AnalysisConfig) -> list[TaskOutput] | TaskFailure:
     """A pool worker's task: report its name as started, then ``_run_task_or_failure``."""
+    assert _STARTED is not None, "_start_worker sets it in every pool worker"
     _STARTED.put(task.name)
     return _run_task_or_failure(task, needed, analyse, None, include_time, config)

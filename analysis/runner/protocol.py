@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,6 +50,13 @@ class SceneTask:
     @property
     def is_scene(self) -> bool:
         return self.meta_path is not None
+
+    @property
+    def frames(self) -> tuple[int, int]:
+        """(first, last) frame of a window task; ConfigError for a task without them (a scene)."""
+        if self.first_frame is None or self.last_frame is None:
+            raise ConfigError(f"task {self.name or self.source} is not a window of frames")
+        return self.first_frame, self.last_frame
 
 
 @dataclass(frozen=True)
@@ -230,7 +237,8 @@ class TaskFailure:
 Pending = Sequence[tuple[SceneTask, dict[str, tuple[float, ...]]]]
 
 
-Results = Iterator[tuple[SceneTask, "list[TaskOutput] | TaskFailure"]]
+#: What an engine yields as its tasks finish; a generator, so that the runner can close it early.
+Results = Generator[tuple[SceneTask, "list[TaskOutput] | TaskFailure"], None, None]
 
 
 def document_text(document: dict) -> str:

@@ -14,7 +14,7 @@ from .protocol import FAILURES_FILE, RUN_FILE, RunSettings, SceneTask, document_
 def check_outputs_apart(tasks: Sequence[SceneTask], settings: RunSettings) -> None:
     """ConfigError if an output of ``tasks`` (a result JSON or the folder's record) would be one of their input
     scene meta JSONs, as with ``--scenes DIR --out DIR``: whatever ``force`` says, inputs are never replaced."""
-    inputs = {Path(task.meta_path).resolve(): task for task in tasks if task.is_scene}
+    inputs = {Path(task.meta_path).resolve(): task for task in tasks if task.meta_path is not None}
     for twin, threshold, folder in settings.output_folders():
         outputs = [settings.output_path(task.name, twin, threshold) for task in tasks] + [folder / RUN_FILE]
         for output in outputs:

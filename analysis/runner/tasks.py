@@ -152,18 +152,21 @@ def split_window(task: SceneTask, seconds: float, frame_rate: float) -> list[Sce
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise ConfigError(f"--split must be a positive number of seconds, got {seconds!r}")
     step = max(1, round(seconds * frame_rate))
+    first, last = task.frames
     parts = []
-    for lo in range(task.first_frame, task.last_frame + 1, step):
-        hi = min(lo + step - 1, task.last_frame)
+    for lo in range(first, last + 1, step):
+        hi = min(lo + step - 1, last)
         parts.append(replace(task, name=f"{task.name}-affected-{lo}-{hi}", affected_frames=(lo, hi),
                              source=f"{task.source}, affected actions from frames {lo}..{hi}"))
     return parts
 
 
 def _read_recording(task: SceneTask) -> Recording:
-    if task.is_scene:
+    if task.meta_path is not None:                      # a scene
         directory = task.trimmed_dir or str(Path(task.meta_path).parent)
         stem = read_scene_meta(task.meta_path).stem
+    elif task.recording_dir is None or task.recording is None:
+        raise ConfigError(f"task {task.name or task.source} names neither a scene meta nor a recording")
     else:
         directory, stem = task.recording_dir, task.recording
     check_map_path(task.dataset, task.map_path, option="--map")
@@ -173,7 +176,7 @@ def _read_recording(task: SceneTask) -> Recording:
 def load_task(task: SceneTask) -> tuple[Recording, SceneMeta | None]:
     """The task's recording (and scene meta); SceneError if it lacks a track the task names."""
     recording = _read_recording(task)
-    if not task.is_scene:
+    if task.meta_path is None:                          # a window
         return recording, None
     meta = read_scene_meta(task.meta_path)
     missing = [i for i in meta.agent_ids if i not in recording.tracks]
@@ -193,14 +196,15 @@ def run_task(task: SceneTask, needed: dict[str, tuple[float, ...]], analyse: Ana
     meta = None
     if recording is None:
         recording, meta = load_task(task)
-    elif task.is_scene:
+    elif task.meta_path is not None:                    # a scene
         meta = read_scene_meta(task.meta_path)
-    if task.is_scene:
+    agents: tuple[int, ...] | None
+    if meta is not None:
         request_meta = {"scene_id": meta.scene_id, "convoy_head_id": meta.head_id, "convoy_tail_id": meta.tail_id,
                         "independent_ids": list(meta.independent_ids)}
         agents, window = meta.agent_ids, None
     else:
-        request_meta, agents, window = None, task.agent_ids, (task.first_frame, task.last_frame)
+        request_meta, agents, window = None, task.agent_ids, task.frames
     outputs = []
     for twin, thresholds in needed.items():
         request = AnalysisRequest(recording, agents, request_meta, window, twin, thresholds, include_time,

@@ -167,6 +167,8 @@ def analyse_with_v1(request: AnalysisRequest, config: V1Config = V1Config()) -> 
     agents of interest)."""
     if request.meta is None:
         raise ConfigError("SimCARS v1 analyses convoy scenes (--scenes or --demo), not recording windows")
+    if request.agent_ids is None:
+        raise SceneError("the request of a scene names no agents (agent_ids is None)")
     analysis = analyse_scene_v1(request.recording, request.agent_ids, config, meta=request.meta)
     documents = [analysis.document(threshold, request.include_time) for threshold in request.thresholds]
     return [ThresholdResult(document, (), document_text(document)) for document in documents]

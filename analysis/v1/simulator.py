@@ -86,6 +86,22 @@ class WorldRecords:
 class _Slots:
     """The simulated (or to be simulated) bodies of every world as (W, K) arrays (module docstring)."""
 
+    # the float arrays named in _FIELDS, created by __init__ with setattr
+    px: np.ndarray
+    py: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    speed: np.ndarray
+    a_prev: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    kappa: np.ndarray
+    ext_x: np.ndarray
+    ext_y: np.ndarray
+    collision: np.ndarray
+
     def __init__(self, body: np.ndarray, removed: np.ndarray, start: np.ndarray):
         self.body, self.removed, self.start = body, removed, start
         self.simulated = np.zeros(body.shape, dtype=bool)
@@ -194,7 +210,7 @@ def _collide(slots: _Slots, scene: V1Scene, boxes: _Boxes, in_slot: np.ndarray, 
     near = (np.hypot(scene.px[t, others] - slots.px[w, k][:, None], scene.py[t, others] - slots.py[w, k][:, None])
             <= boxes.reach[others] + boxes.reach[slots.body[w, k]][:, None]) & ~in_slot[w][:, others]
     p, m = np.nonzero(near)
-    pairs = [(w[p], k[p], None, others[m])]
+    pairs: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]] = [(w[p], k[p], None, others[m])]
     for k1 in range(slots.body.shape[1]):
         for k2 in range(k1 + 1, slots.body.shape[1]):
             both = present[:, k1] & present[:, k2] & (simulated[:, k1] | simulated[:, k2])

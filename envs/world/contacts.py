@@ -132,7 +132,7 @@ def map_onto_box(px, py, corners_x, corners_y, exact: bool = True):
     return best_x, best_y
 
 
-def contact(a_px, a_py, a_cos, a_sin, a_hl, a_hw, b_px, b_py, b_cos, b_sin, b_hl, b_hw, exact: bool = True):
+def contact(a_px, a_py, a_cos, a_sin, a_hl, a_hw, b_px, b_py, b_cos, b_sin, b_hl, b_hw, *, exact: bool = True):
     """Contact point q and unit direction n of colliding rectangle pairs (P,): returns (q_x, q_y, n_x, n_y).
 
     See the module docstring for the selection rule and what ``exact=False`` (the reference's defects) changes.
@@ -186,7 +186,8 @@ def axis_overlaps(a_px, a_py, a_cos, a_sin, a_hl, a_hw, b_px, b_py, b_cos, b_sin
     return overlap, centre, axes_x, axes_y
 
 
-def penetration_contact(a_px, a_py, a_cos, a_sin, a_hl, a_hw, b_px, b_py, b_cos, b_sin, b_hl, b_hw, overlaps=None):
+def penetration_contact(a_px, a_py, a_cos, a_sin, a_hl, a_hw, b_px, b_py, b_cos, b_sin, b_hl, b_hw, *,
+                        overlaps=None):
     """Contact of colliding rectangle pairs (P,) by the axis of least penetration (not the reference's rule):
     returns (q_x, q_y, n_x, n_y). ``overlaps``: their ``axis_overlaps`` when already evaluated.
 

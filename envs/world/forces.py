@@ -22,7 +22,6 @@ import numpy as np
 from .contacts import BOUNDS_SLACK, HEADWAY_CAP, collision_forces, distance_headway, pair_contact_forces
 from .dynamics import drag_force
 from .kernels import entry_contact_pairs, headways_and_contact_pairs, replayed_contact_pairs
-from .recorded import RecordedStates
 from .replayed import ReplayedFrame
 from .vehicles import BodyParams
 
@@ -174,15 +173,3 @@ def entry_headways(px, py, cos_h, sin_h, present, worlds, bodies, geometry: Body
         headway = np.minimum(headway, np.where(mine, distance_headway(dx, dy, distance2, cos_i, sin_i, width2),
                                                HEADWAY_CAP))
     return headway
-
-
-def recorded_environment(states: RecordedStates, geometry: BodyGeometry, trig, exact_contact: bool = True,
-                         dt: float = 0.04):
-    """Environment force, torque and headway of the recorded boxes alone (drag + collisions among recorded
-    bodies, docs/method.md, "Recorded bodies"), every frame of the window at once: (F_x, F_y, τ, DH), each (T, N); also
-    the recorded longitudinal speed u = v·d (T, N) as a fifth array. ``trig`` is a ``trig.Trig``."""
-    px, py, heading, vx, vy = (states.field(name) for name in ("px", "py", "heading", "vx", "vy"))
-    cos_h, sin_h = trig.cos_sin(heading)
-    fx, fy, tau, headway, *_ = environment(px, py, vx, vy, cos_h, sin_h, states.present, states.velocity_valid,
-                                           geometry, dt, exact_contact)
-    return fx, fy, tau, headway, vx * cos_h + vy * sin_h

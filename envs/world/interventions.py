@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,11 +36,40 @@ from .indices import (
     _TMIN,
     _VG,
 )
-from .state import Action, BodyMode
+from .state import Action, BodyMode, WorldState
+
+if TYPE_CHECKING:
+    from simcars.replay import Recording
+
+    from .lanes import LaneIndex
+    from .recorded import RecordedStates
+    from .world_config import WorldConfig
 
 
 class Interventions:
     """The intervention methods of ``World`` (see the module docstring)."""
+
+    # The attributes of the World (``World.__init__``) and the members of ``World`` used here.
+    recording: Recording
+    body_ids: np.ndarray
+    recorded: RecordedStates
+    lane_index: LaneIndex
+    config: WorldConfig
+    state: WorldState
+    _column: dict[int, int]
+    _schedules: list[dict[int, tuple[float, float, int, float]]]
+
+    if TYPE_CHECKING:
+        @property
+        def frame(self) -> int: ...
+
+        @property
+        def batch_size(self) -> int: ...
+
+        @property
+        def num_bodies(self) -> int: ...
+
+        def column(self, body_id: int) -> int: ...
 
     def do(self, body_id: int, action: Action, from_frame: int, *, worlds=None, causing: bool = False,
            right_of_way: bool = False, then: Sequence[tuple[int, Action]] = ()) -> None:

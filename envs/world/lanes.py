@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from simcars.replay import BOUNDARY_TOLERANCE, RoadMap
+from simcars.replay import BOUNDARY_TOLERANCE, Lane, RoadMap
 
 from .kernels import band_containment, lane_transitions
 
@@ -37,6 +37,12 @@ def _is_band(lane) -> bool:
     """A straight lane parallel to the x axis whose outline is an axis-aligned rectangle."""
     return all(len(line) >= 2 and np.all(line[:, 1] == line[0, 1])
                for line in (lane.left_boundary, lane.right_boundary, lane.centre))
+
+
+def _centre(lane: Lane) -> np.ndarray:
+    """The lane's centre line (a ``Lane`` derives it from its boundaries when it is not given, so never None)."""
+    assert lane.centre is not None
+    return lane.centre
 
 
 class LaneIndex:
@@ -52,8 +58,8 @@ class LaneIndex:
         lanes = list(road_map.lanes.values())
         self.ids = np.array([lane.id for lane in lanes], dtype=np.int64)
         self._index = {int(lane_id): k for k, lane_id in enumerate(self.ids)}
-        self.left = np.array([self._index.get(lane.left_id, -1) for lane in lanes], dtype=np.int64)
-        self.right = np.array([self._index.get(lane.right_id, -1) for lane in lanes], dtype=np.int64)
+        self.left = np.array([self._neighbour(lane.left_id) for lane in lanes], dtype=np.int64)
+        self.right = np.array([self._neighbour(lane.right_id) for lane in lanes], dtype=np.int64)
         self.follow_successors = follow_successors and not reference_projection
         self.reference_projection = reference_projection
         self.bands = bool(lanes) and all(_is_band(lane) for lane in lanes)
@@ -63,7 +69,7 @@ class LaneIndex:
             self._y_hi = np.array([o[:, 1].max() for o in outlines]) + BOUNDARY_TOLERANCE
             self._x_lo = np.array([o[:, 0].min() for o in outlines]) - BOUNDARY_TOLERANCE
             self._x_hi = np.array([o[:, 0].max() for o in outlines]) + BOUNDARY_TOLERANCE
-            self._centre_y = np.array([lane.centre[0, 1] for lane in lanes])
+            self._centre_y = np.array([_centre(lane)[0, 1] for lane in lanes])
         elif lanes:
             self._build_polygons(outlines)
             self._build_chains(lanes)
@@ -74,6 +80,10 @@ class LaneIndex:
     def index_of(self, lane_id: int) -> int:
         """Index of ``lane_id``, or −1 if the map has no such lane."""
         return self._index.get(int(lane_id), -1)
+
+    def _neighbour(self, lane_id: int | None) -> int:
+        """Index of a neighbour lane id (−1 for None or a lane the map does not have)."""
+        return -1 if lane_id is None else self._index.get(lane_id, -1)
 
     # ----------------------------------------------------------------------------------------------- containment
 

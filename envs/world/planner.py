@@ -221,10 +221,10 @@ def simulate_candidates(world, body_id: int, frame: int, horizon: int, candidate
     trial = world.clone(len(candidates))
     trial.do(body_id, candidates.tiled(worlds), frame, right_of_way=right_of_way)
     outcome = trial.rollout(horizon, [body_id])
-    shaped = Outcome(*(np.asarray(getattr(outcome, name)).reshape(worlds, len(candidates))
-                       for name in ("lane_transitions", "final_speed", "dist_headway", "max_env_force",
-                                    "action_done", "present")),
-                     body_ids=outcome.body_ids, frame=outcome.frame,
+    lt, fs, dh, mef, done, present = (np.asarray(getattr(outcome, name)).reshape(worlds, len(candidates))
+                                      for name in ("lane_transitions", "final_speed", "dist_headway",
+                                                   "max_env_force", "action_done", "present"))
+    shaped = Outcome(lt, fs, dh, mef, done, present, body_ids=outcome.body_ids, frame=outcome.frame,
                      max_fault_force=np.asarray(outcome.max_fault_force).reshape(worlds, len(candidates)))
     features = reward_features(shaped, profile or RewardProfile())
     if profile is None:

@@ -121,9 +121,9 @@ class Action:
     (goal_frame − frame)·40 ms."""
 
     speed: float | np.ndarray
-    speed_frame: int | np.ndarray
+    speed_frame: float | np.ndarray
     lane: int | np.ndarray | None = None
-    lane_frame: int | np.ndarray | None = None
+    lane_frame: float | np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,6 +8,7 @@ environment force, headway, lanes and outcome accumulators), the gap keeping and
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -69,11 +70,44 @@ from .indices import (
     _VY,
     _W,
 )
-from .state import Outcome
+from .state import Outcome, WorldState
+
+if TYPE_CHECKING:
+    from .forces import BodyGeometry
+    from .lanes import LaneIndex
+    from .recorded import RecordedStates
+    from .replayed import ReplayedBodies
+    from .trig import Trig
+    from .vehicles import BodyParams
+    from .world_config import WorldConfig
 
 
 class Stepping:
     """The stepping methods of ``World`` (see the module docstring)."""
+
+    # The attributes of the World (``World.__init__``) and the members of ``World`` and ``Interventions`` used here.
+    state: WorldState
+    params: BodyParams
+    recorded: RecordedStates
+    replayed: ReplayedBodies | None
+    lane_index: LaneIndex
+    config: WorldConfig
+    geometry: BodyGeometry
+    trig: Trig
+    dt: float
+    frame_ms: float
+    _schedules: list[dict[int, tuple[float, float, int, float]]]
+
+    if TYPE_CHECKING:
+        @property
+        def frame(self) -> int: ...
+
+        @property
+        def num_bodies(self) -> int: ...
+
+        def outcome(self, body_ids: Sequence[int] | None = None) -> Outcome: ...
+
+        def _apply_schedules(self, frame: int) -> None: ...
 
     def rollout(self, frames: int, body_ids: Sequence[int] | None = None) -> Outcome:
         """Advance ``frames`` steps and return the outcome at the new frame (of ``body_ids``, default all)."""
@@ -172,8 +206,10 @@ class Stepping:
         s, g = self.state, self.geometry
         r = s.real
         rep = self.replayed.at(self.frame) if self.replayed is not None else None
-        others = (rep.px, rep.py, rep.vx, rep.vy, rep.half_length, rep.half_width) if rep is not None and len(rep) \
-            else (np.zeros(0),) * 6
+        if rep is not None and len(rep):
+            others = (rep.px, rep.py, rep.vx, rep.vy, rep.half_length, rep.half_width)
+        else:
+            others = (np.zeros(0),) * 6
         return kernels.gap_speed_limits(np.asarray(worlds, dtype=np.int64), np.asarray(bodies, dtype=np.int64),
                                         r[_PX], r[_PY], r[_COS], r[_SIN], r[_VX], r[_VY], s.ints[_PRESENT] == 1,
                                         g.half_length, g.half_width, *others, GAP_RANGE, GAP_DECEL, GAP_REACTION,

@@ -247,7 +247,7 @@ class World(Interventions, Stepping):
             raise ConfigError(f"clone count must be >= 1, got {n}")
         return self._with_state(self.state.repeat(n))
 
-    def subset(self, body_ids: Sequence[int]) -> World:
+    def subset(self, body_ids: Sequence[int] | np.ndarray) -> World:
         """A World of only the given bodies (in the given order), every world, with their current state (copied)
         and their constants and recorded states (sliced). Bodies left out no longer exist for the subset: no
         contacts with them, no headway to them — for cheap local rollouts (e.g. planning one vehicle among its

@@ -23,7 +23,7 @@ from ..errors import MapFormatError, RecordingFormatError
 from ..files import RecordingFiles, find_recording
 from ..highd_map import HIGHD_X_RANGE, highd_road_map, lane_band_ids
 from ..recording import Recording, RecordingMeta, Track
-from ..tables import Column, read_table, run_starts, split_list
+from ..tables import Column, MetaValue, read_table, run_starts, split_list
 from .columns import ALONGSIDE_ALIAS, RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
 
 __all__ = ["HighDTables", "read_highd", "read_highd_tables"]
@@ -50,7 +50,7 @@ class HighDTables:
     """
 
     files: RecordingFiles
-    recording_meta: dict[str, object]
+    recording_meta: dict[str, MetaValue]
     tracks_meta: dict[str, np.ndarray]
     tracks: dict[str, np.ndarray]
 
@@ -86,7 +86,7 @@ def _read_only(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return columns
 
 
-def _read_recording_meta(path: Path) -> dict[str, object]:
+def _read_recording_meta(path: Path) -> dict[str, MetaValue]:
     table = read_table(path, list(RECORDING_META_COLUMNS))
     rows = len(table["id"])
     if rows != 1:
@@ -100,7 +100,7 @@ def _read_recording_meta(path: Path) -> dict[str, object]:
     return meta
 
 
-def _markings(path: Path, meta: dict[str, object]) -> tuple[list[float], list[float]]:
+def _markings(path: Path, meta: dict[str, MetaValue]) -> tuple[list[float], list[float]]:
     """(upper, lower) lane markings (image y, m) of a recordingMeta row; MapFormatError if unusable."""
     upper, lower = (split_list(path, name, np.array([meta[name]], dtype=object))[0]
                     for name in ("upperLaneMarkings", "lowerLaneMarkings"))

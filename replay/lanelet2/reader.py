@@ -143,18 +143,21 @@ def parse_lanelet2(data: bytes | str, utm_origin: tuple[float, float], utm_zone:
 def _element_id(source, element: ET.Element) -> int:
     text = element.get("id")
     try:
-        return int(text)
-    except (TypeError, ValueError):
-        raise MapFormatError(source, f"<{element.tag}> with id {text!r}; expected an integer id") from None
+        if text is not None:
+            return int(text)
+    except ValueError:
+        pass
+    raise MapFormatError(source, f"<{element.tag}> with id {text!r}; expected an integer id")
 
 
 def _reference(source, element: ET.Element, owner: str) -> int:
     text = element.get("ref")
     try:
-        return int(text)
-    except (TypeError, ValueError):
-        raise MapFormatError(source, f"<{element.tag}> with ref {text!r}; expected an integer id",
-                             column=owner) from None
+        if text is not None:
+            return int(text)
+    except ValueError:
+        pass
+    raise MapFormatError(source, f"<{element.tag}> with ref {text!r}; expected an integer id", column=owner)
 
 
 def _coordinate(source, element: ET.Element, node: int, name: str, limit: float) -> float:
@@ -329,8 +332,8 @@ def _lane_graph(source, lanelets, bounds: list[tuple[_Bound, _Bound]], ways) -> 
                 right_id=None if right_k is None else ids[right_k],
                 change_left=bool(change_left),
                 change_right=bool(change_right),
-                successors=successors[k],
-                predecessors=predecessors[k],
+                successors=tuple(successors[k]),
+                predecessors=tuple(predecessors[k]),
                 speed_limit=_speed_limit(source, relation, tags),
                 kind=tags.get("subtype", "road"),
             ))

@@ -106,6 +106,7 @@ def _project_many(lane: Lane, points: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """Like Lane.project for (P, 2) points: arc length s (m), left-positive offset (m), the lane width at s (m)
     and the unit direction (P, 2) of the centre line there."""
     centre = lane.centre
+    assert centre is not None  # Lane.__post_init__ derives it
     starts, segments = centre[:-1], np.diff(centre, axis=0)
     length2 = np.einsum("ij,ij->i", segments, segments)
     safe = np.where(length2 > 0, length2, 1.0)
@@ -179,10 +180,10 @@ def _relations(lanes: list[Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         lane = lanes[index[lane_id]]
         return [index[lane_id], *(index[i] for i in (*lane.successors, *lane.predecessors))]
 
-    for a, lane in enumerate(lanes):
+    for i, lane in enumerate(lanes):
         for code, members in ((_SAME, group(lane.id)), (_LEFT, group(lane.left_id)), (_RIGHT, group(lane.right_id))):
-            for b in members:
-                codes.setdefault((a, b), code)
+            for j in members:
+                codes.setdefault((i, j), code)
     pairs = sorted(codes)
     a = np.array([p[0] for p in pairs], dtype=np.int64)
     b = np.array([p[1] for p in pairs], dtype=np.int64)

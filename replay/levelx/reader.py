@@ -36,7 +36,7 @@ from ..files import RecordingFiles, find_recording
 from ..lanelet2 import read_lanelet2
 from ..recording import Recording, RecordingMeta, Track
 from ..roadmap import RoadMap
-from ..tables import MAX_EXACT_INTEGER, Column, first_unparsable, read_header, read_table, run_starts
+from ..tables import MAX_EXACT_INTEGER, Column, MetaValue, first_unparsable, read_header, read_table, run_starts
 from .columns import (
     EXID_COLUMNS,
     EXID_LIST_COLUMNS,
@@ -102,7 +102,7 @@ class LevelXTables:
 
     files: RecordingFiles
     dataset: str
-    recording_meta: dict[str, object]
+    recording_meta: dict[str, MetaValue]
     tracks_meta: dict[str, np.ndarray]
     tracks: dict[str, np.ndarray | ListColumn]
 
@@ -133,17 +133,18 @@ def read_levelx_tables(files: RecordingFiles, dataset: str | None = None) -> Lev
     if rows != 1:
         raise RecordingFormatError(files.recording_meta, f"has {rows} data rows; expected exactly one")
     recording_meta = {name: _scalar(meta_table[name][0]) for name in dict.fromkeys(meta_header) if name in meta_table}
-    if not recording_meta["frameRate"] > 0:
+    if not float(recording_meta["frameRate"]) > 0:
         raise RecordingFormatError(files.recording_meta, f"value {recording_meta['frameRate']} is not a positive "
                                    "frame rate (Hz)", column="frameRate", row=1)
     for name, limit in (("latLocation", 90), ("lonLocation", 180)):
-        if name in recording_meta and not abs(recording_meta[name]) <= limit:
+        if name in recording_meta and not abs(float(recording_meta[name])) <= limit:
             raise RecordingFormatError(files.recording_meta, f"value {recording_meta[name]} is not in "
                                        f"[-{limit}, {limit}] degrees", column=name, row=1)
     tracks_meta = read_table(files.tracks_meta, TRACKS_META_COLUMNS)
     tracks_header = read_header(files.tracks)
     if dataset is None:
-        dataset = _infer_dataset(files, meta_header, tracks_header, tracks_meta["class"], recording_meta["locationId"])
+        dataset = _infer_dataset(files, meta_header, tracks_header, tracks_meta["class"],
+                                 int(recording_meta["locationId"]))
     exid = dataset == "exid"
     tracks: dict = read_table(files.tracks, TRACKS_COMMON + (EXID_COLUMNS + EXID_OPTIONAL if exid else []))
     if exid:
@@ -192,7 +193,7 @@ def recording_from_tables(tables: LevelXTables, road_map: RoadMap) -> Recording:
         utm_origin=(float(meta["xUtmOrigin"]), float(meta["yUtmOrigin"])),
         attributes={k: v for k, v in meta.items() if k not in META_CORE},
     )
-    t = tables.tracks
+    t = {name: column for name, column in tables.tracks.items() if isinstance(column, np.ndarray)}
     ids = t["trackId"]
     starts = run_starts(ids)
     ends = np.append(starts[1:], len(ids))
@@ -201,7 +202,8 @@ def recording_from_tables(tables: LevelXTables, road_map: RoadMap) -> Recording:
     velocity = np.column_stack([t["xVelocity"], t["yVelocity"]])
     acceleration = np.column_stack([t["xAcceleration"], t["yAcceleration"]])
     heading = np.radians(t["heading"])
-    lanes = t["laneletId"].first(0) if "laneletId" in t else np.zeros(len(ids), dtype=np.int64)
+    lanelets = tables.tracks.get("laneletId")
+    lanes = lanelets.first(0) if isinstance(lanelets, ListColumn) else np.zeros(len(ids), dtype=np.int64)
     widths, lengths, classes = (tables.tracks_meta[k] for k in ("width", "length", "class"))
     tracks = []
     for start, end, row in zip(starts, ends, meta_row):
@@ -240,7 +242,7 @@ def _lat_lon(meta: dict) -> tuple[float, float] | None:
     return (float(lat), float(lon)) if isinstance(lat, float) and isinstance(lon, float) else None
 
 
-def _scalar(value) -> object:
+def _scalar(value) -> MetaValue:
     """A numpy scalar as the matching Python int / float / str."""
     return value.item() if isinstance(value, np.generic) else value
 

@@ -8,6 +8,7 @@ import io
 import math
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ from ..errors import ConfigError
 from ..files import RecordingFiles
 from ..images import placeholder_png
 from ..lanelet2 import format_lanelet2, parse_lanelet2, utm_zone_of, wgs84_of_utm
-from ..recording import Recording, RecordingMeta
+from ..recording import Recording
 from ..tables import write_csv
 from .columns import LEVELX_DATASETS, META_DERIVED, VRU_CLASSES
 from .exid_lanes import exid_lane_columns
@@ -63,7 +64,7 @@ def write_levelx(recording: Recording, directory: str | os.PathLike, stem: str |
         raise ConfigError(f"tracks {early} start at negative frames; inD-family frames start at 0")
     stem = stem if stem is not None else f"{meta.recording_id:02d}"
     files = RecordingFiles.from_stem(directory, stem)
-    lat, lon = _location(meta)
+    lat, lon = _location(meta.attributes, meta.utm_origin)
     zone = utm_zone_of(lon)
     outputs: dict[Path, bytes | dict] = {}
     lane_map = recording.road_map
@@ -74,7 +75,7 @@ def write_levelx(recording: Recording, directory: str | os.PathLike, stem: str |
             lane_map = parse_lanelet2(text, meta.utm_origin, zone, source=target)
         outputs[target] = text.encode("utf-8")
     rows = WrittenRows.of(recording)
-    outputs[files.recording_meta] = _recording_meta_text(recording, rows, lat, lon).encode("utf-8")
+    outputs[files.recording_meta] = _recording_meta_text(recording, rows, meta.utm_origin, lat, lon).encode("utf-8")
     outputs[files.tracks_meta] = _tracks_meta_columns(recording)
     columns = _track_columns(meta.recording_id, rows)
     if meta.dataset == "exid":
@@ -103,15 +104,16 @@ def _number(value) -> str:
     return str(value)
 
 
-def _location(meta: RecordingMeta) -> tuple[float, float]:
-    """(latLocation, lonLocation) deg: from the attributes, else the UTM origin projected from zone 32N."""
-    lat, lon = meta.attributes.get("latLocation"), meta.attributes.get("lonLocation")
+def _location(attributes: Mapping[str, object], utm_origin: tuple[float, float]) -> tuple[float, float]:
+    """(latLocation, lonLocation) deg: from the attributes, else ``utm_origin`` (m) projected from zone 32N."""
+    lat, lon = attributes.get("latLocation"), attributes.get("lonLocation")
     if isinstance(lat, (int, float)) and isinstance(lon, (int, float)) and abs(lat) <= 90 and abs(lon) <= 180:
         return float(lat), float(lon)
-    return wgs84_of_utm(*meta.utm_origin, zone=32)
+    return wgs84_of_utm(*utm_origin, zone=32)
 
 
-def _recording_meta_text(recording: Recording, rows: WrittenRows, lat: float, lon: float) -> str:
+def _recording_meta_text(recording: Recording, rows: WrittenRows, utm_origin: tuple[float, float], lat: float,
+                         lon: float) -> str:
     meta = recording.meta
     attributes = dict(meta.attributes)
     classes = [t.vehicle_class.strip().lower() for t in recording.tracks.values()]
@@ -131,8 +133,8 @@ def _recording_meta_text(recording: Recording, rows: WrittenRows, lat: float, lo
         vru_name: vrus,
         "latLocation": lat,
         "lonLocation": lon,
-        "xUtmOrigin": meta.utm_origin[0],
-        "yUtmOrigin": meta.utm_origin[1],
+        "xUtmOrigin": utm_origin[0],
+        "yUtmOrigin": utm_origin[1],
         "orthoPxToMeter": attributes.get("orthoPxToMeter", _DEFAULT_ORTHO_PX_TO_METER[meta.dataset]),
     }
     skip = set(values) | META_DERIVED

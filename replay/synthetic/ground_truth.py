@@ -91,6 +91,10 @@ def _first_frame(item: Interaction) -> int:
     return item.start_frame if hasattr(item, "start_frame") else item.frame
 
 
+def _last_frame(item: Interaction) -> int:
+    return item.end_frame if hasattr(item, "end_frame") else item.frame
+
+
 @dataclass(frozen=True)
 class GroundTruth:
     """The interactions of one recording, sorted by kind (in KINDS order), first frame and ids."""
@@ -157,11 +161,11 @@ class _Frames:
 
     def clip(self, a: int, b: int, begin_step: int, end_step: int) -> tuple[int, int] | None:
         """Frames of steps begin..end inside both vehicles' recorded spans, or None."""
-        spans = [self.span(a), self.span(b)]
-        if None in spans:
+        span_a, span_b = self.span(a), self.span(b)
+        if span_a is None or span_b is None:
             return None
-        first = max(begin_step + self.offset, spans[0][0], spans[1][0])
-        last = min(end_step + self.offset, spans[0][1], spans[1][1])
+        first = max(begin_step + self.offset, span_a[0], span_b[0])
+        last = min(end_step + self.offset, span_a[1], span_b[1])
         return (first, last) if last >= first else None
 
 
@@ -201,10 +205,10 @@ def build_ground_truth(log: TrafficLog, ids: Mapping[int, int], tracks: Mapping[
     reaction = int(round(CUT_IN_REACTION_S / step))
     for cutter, affected, start, end in log.cut_ins.tolist():
         frame = change_frames.get((cutter, start))
-        if frame is None or frames.span(affected) is None:
+        span = frames.span(affected)
+        if frame is None or span is None:
             continue
         reacted = any(start <= s <= end + reaction for s in follow_starts.get((cutter, affected), ()))
-        span = frames.span(affected)
         if reacted and span[0] <= frame <= span[1]:
             items.append(CutIn(ids[cutter], ids[affected], frame))
     for vehicle, at, old, new in log.speed_changes.tolist():
@@ -221,6 +225,7 @@ def _lane_change(frames: _Frames, vehicle: int, start: int, end: int) -> LaneCha
     if track_id is None:
         return None
     track = frames.tracks[track_id]
+    assert track.lane_ids is not None  # Track.__post_init__ fills it
     lo = max(start + frames.offset, track.first_frame) - track.first_frame
     hi = min(end + frames.offset, track.last_frame) - track.first_frame
     if hi <= lo:
@@ -240,7 +245,7 @@ def ground_truth_problems(ground_truth: GroundTruth, tracks: Mapping[int, Track]
         values = asdict(item)
         ids = [v for k, v in values.items() if k in ("leader", "follower", "cutter", "affected", "yielder", "to",
                                                    "vehicle")]
-        span = (values.get("start_frame", values.get("frame")), values.get("end_frame", values.get("frame")))
+        span = (_first_frame(item), _last_frame(item))
         for track_id in ids:
             track = tracks.get(track_id)
             if track is None:

@@ -120,6 +120,7 @@ class HighwayScenario(TrafficScenario):
         start_upper, end_upper = x1 + options.approach, x0 - DOWNSTREAM
         corridors, lanes, links = [], [], []
         for lane in self.road_map.lanes.values():
+            assert lane.centre is not None  # Lane.__post_init__ derives it
             y = float(lane.centre[0, 1])
             upper_side = lane.centre[-1, 0] < lane.centre[0, 0]
             if upper_side:
@@ -138,12 +139,12 @@ class HighwayScenario(TrafficScenario):
                     links.append(LaneChangeLink(k, index[other], side, -np.inf, np.inf))
         self.network = Network(corridors, links)
         self.lane_of_corridor = np.array([lane.id for lane in lanes])
-        direction = self.network.driving_direction
-        start = np.where(direction == 2, start_lower, start_upper)
+        directions = self.network.driving_direction
+        start = np.where(directions == 2, start_lower, start_upper)
         # stations of x: lower u = x − start, upper u = start − x
         margin = 8.0
-        self.logged_from = np.where(direction == 2, x0 - margin - start, start - x1 - margin)
-        self.logged_to = np.where(direction == 2, x1 + margin - start, start - x0 + margin)
+        self.logged_from = np.where(directions == 2, x0 - margin - start, start - x1 - margin)
+        self.logged_to = np.where(directions == 2, x1 + margin - start, start - x0 + margin)
         self.warmup = options.warmup
         self.entries = []
         for k in range(len(corridors)):
@@ -151,7 +152,7 @@ class HighwayScenario(TrafficScenario):
             share = options.truck_share * (2.2 if rank == 0 else 0.8 if rank == 1 else 0.0)
             self.entries.append(Entry(Inflow(rng, options.demand), (k,), (1.0,), (k,), {"truck": share}))
         # slowdowns: per carriageway a stretch past the section; active ones as (direction, until step, cap)
-        self._slow_from = np.where(direction == 2, x1 + SLOWDOWN_START - start, start - x0 + SLOWDOWN_START)
+        self._slow_from = np.where(directions == 2, x1 + SLOWDOWN_START - start, start - x0 + SLOWDOWN_START)
         self._slowdowns: list[tuple[int, int, float]] = []
         self._next_slowdown = {d: self._slowdown_interval() for d in (1, 2)}
 

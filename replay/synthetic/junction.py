@@ -150,7 +150,7 @@ class JunctionScenario(TrafficScenario):
                     ea, eb = arm_vectors(a)[0], arm_vectors(b)[0]
                     connectors[a, b] = _bezier(approach[a][-1], -ea, exits[b][0], eb)
         self.route_arms = [(a, b) for a in range(4) for b in range(4) if a != b]
-        corridors, self.stop_station, self.exit_station, self.rank = [], [], [], []
+        corridors, stop_station, exit_station, rank = [], [], [], []
         for a, b in self.route_arms:
             points = np.concatenate([approach[a], connectors[a, b][1:], exits[b][1:]])
             stations = polyline_stations(points)
@@ -160,31 +160,31 @@ class JunctionScenario(TrafficScenario):
             if a not in PRIORITY_ARMS:
                 limit = np.where(np.abs(stations - stop) < 3.0, np.minimum(limit, YIELD_SPEED), limit)
             turn = (b - a) % 4
-            self.rank.append((0 if turn in (1, 2) else 1) if a in PRIORITY_ARMS else (2 if turn == 1 else 3))
+            rank.append((0 if turn in (1, 2) else 1) if a in PRIORITY_ARMS else (2 if turn == 1 else 3))
             corridors.append(Corridor(points, ((100 + a, 0.0), (300 + 10 * a + b, stop), (200 + b, exit_)),
                                       speed_limit=limit))
-            self.stop_station.append(stop)
-            self.exit_station.append(exit_)
-        self.stop_station = np.array(self.stop_station)
-        self.exit_station = np.array(self.exit_station)
-        self.rank = np.array(self.rank)
+            stop_station.append(stop)
+            exit_station.append(exit_)
+        self.stop_station = np.array(stop_station)
+        self.exit_station = np.array(exit_station)
+        self.rank = np.array(rank)
         self.connectors = connectors
         self.network = Network(corridors, shared=self._shared(corridors), anticipation_decel=1.5)
         self._zones(corridors)
         self.road_map = self._road_map(approach, exits, connectors)
         margin = 8.0
-        self.logged_from, self.logged_to = [], []
+        logged_from, logged_to = [], []
         for corridor in corridors:
             inside = np.hypot(*(corridor.points - CENTRE).T) <= RECORDED_RADIUS + margin
-            self.logged_from.append(corridor.station[inside].min())
-            self.logged_to.append(corridor.station[inside].max())
-        self.logged_from, self.logged_to = np.array(self.logged_from), np.array(self.logged_to)
+            logged_from.append(corridor.station[inside].min())
+            logged_to.append(corridor.station[inside].max())
+        self.logged_from, self.logged_to = np.array(logged_from), np.array(logged_to)
         self.warmup = options.warmup
         self.entries = []
-        turn = options.turn_share
+        share_of_turn = {1: options.turn_share, 2: 1.0 - 2.0 * options.turn_share, 3: options.turn_share}
         for a in range(4):
             routes = [k for k, (o, _) in enumerate(self.route_arms) if o == a]
-            weights = [{1: turn, 2: 1.0 - 2.0 * turn, 3: turn}[(self.route_arms[k][1] - a) % 4] for k in routes]
+            weights = [share_of_turn[(self.route_arms[k][1] - a) % 4] for k in routes]
             flow = options.priority_demand if a in PRIORITY_ARMS else options.minor_demand
             self.entries.append(Entry(Inflow(rng, flow, min_headway=1.5), tuple(routes), tuple(weights),
                                       tuple(routes), {"truck_bus": options.truck_share}, tag=a))

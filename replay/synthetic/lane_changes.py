@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .drivers import free_road_acceleration, interaction_term, mobil_incentive
-from .network import LEFT, RIGHT
+from .drivers import DriverProfile, free_road_acceleration, interaction_term, mobil_incentive
+from .network import LEFT, RIGHT, Network
 from .traffic_data import Controls, View
 
 __all__ = ["CHANGE_SEPARATION", "MIN_CHANGE_GAP", "MOBIL_PERIOD", "LaneChanges"]
@@ -38,7 +38,30 @@ class _Choice:
 
 
 class LaneChanges:
-    """The lane-change methods of ``Simulation`` (see the module docstring)."""
+    """The lane-change methods of ``Simulation`` (see the module docstring).
+
+    The attributes below are set by ``Simulation``: the current step, the road and driver profile, and per-slot
+    (capacity,) arrays of the vehicles and their drivers.
+    """
+
+    step_index: int
+    network: Network
+    profile: DriverProfile
+    _cut_ins: list[tuple[int, int, int, int]]  # (cutter serial, new follower serial, start step, end step)
+    serial: np.ndarray
+    max_rank: np.ndarray  # highest lane rank allowed (0 = rightmost)
+    change_target: np.ndarray  # corridor of the lane change under way (−1 none)
+    change_start: np.ndarray  # step
+    change_steps: np.ndarray  # steps
+    cooldown_until: np.ndarray  # step
+    lane_change_steps: np.ndarray  # steps
+    time_headway: np.ndarray  # s
+    min_gap: np.ndarray  # m
+    max_accel: np.ndarray  # m/s²
+    comfort_decel: np.ndarray  # m/s²
+    safe_decel: np.ndarray  # m/s²
+    politeness: np.ndarray  # –
+    change_threshold: np.ndarray  # m/s²
 
     def _lane_changes_start(self, view: View, controls: Controls, accel: np.ndarray, desired: np.ndarray,
                             yield_to: np.ndarray) -> None:

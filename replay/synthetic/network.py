@@ -147,13 +147,17 @@ class Network:
         tangents = np.concatenate([polyline_tangents(c.points) for c in self.corridors])
         self._x, self._y = points[:, 0], points[:, 1]
         self._tx, self._ty = tangents[:, 0], tangents[:, 1]
-        self._chainage = np.concatenate([c.chainage for c in self.corridors])
-        spans = [c.chainage[-1] - c.chainage[0] + gap for c in self.corridors]
+        chainages = []
+        for corridor in self.corridors:
+            assert corridor.chainage is not None  # Corridor.__post_init__ sets it
+            chainages.append(corridor.chainage)
+        self._chainage = np.concatenate(chainages)
+        spans = [chain[-1] - chain[0] + gap for chain in chainages]
         self._chain_base = np.concatenate([[0.0], np.cumsum(spans)[:-1]]) - np.array(
-            [c.chainage[0] for c in self.corridors])
-        self._chain_param = np.concatenate([b + c.chainage for b, c in zip(self._chain_base, self.corridors)])
+            [chain[0] for chain in chainages])
+        self._chain_param = np.concatenate([b + chain for b, chain in zip(self._chain_base, chainages)])
         self._station = np.concatenate([c.station for c in self.corridors])
-        self._chain_range = np.array([(c.chainage[0], c.chainage[-1]) for c in self.corridors])
+        self._chain_range = np.array([(chain[0], chain[-1]) for chain in chainages])
         self._lanelet_start = np.concatenate(
             [[b + s for _, s in c.lanelets] for b, c in zip(self._base, self.corridors)])
         self._lanelet_id = np.array([i for c in self.corridors for i, _ in c.lanelets], dtype=np.int64)
@@ -165,6 +169,7 @@ class Network:
     def _build_profiles(self, decel: float) -> None:
         params, values = [], []
         for base, corridor in zip(self._base, self.corridors):
+            assert corridor.speed_limit is not None  # Corridor.__post_init__ sets it
             grid = np.arange(0.0, corridor.length + 1.0, 1.0)
             grid[-1] = min(grid[-1], corridor.length)
             limit = np.interp(grid, corridor.station, corridor.speed_limit)

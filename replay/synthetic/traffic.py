@@ -299,8 +299,7 @@ class Simulation(LaneChanges):
         desired = np.maximum(np.minimum(np.minimum(self.desired[slots], limit), controls.speed_cap), 0.5)
         a_max, b = self.max_accel[slots], self.comfort_decel[slots]
         free = free_road_acceleration(view.speed, desired, a_max, b)
-        terms = np.zeros((count, 2))
-        needs = np.zeros((count, 2))
+        terms, needs = np.zeros((count, 2)), np.zeros((count, 2))
         gaps = np.full((count, 2), np.inf)
         leaders = np.stack([view.leader, view.target_leader], axis=1)
         for column, gap in ((0, view.leader_gap), (1, view.target_leader_gap)):
@@ -327,6 +326,7 @@ class Simulation(LaneChanges):
                                     self.min_gap[fs], a_max[k], b[k])
             closing = np.maximum(view.speed[k] - obstacles.speed, 0.0)
             obstacle_need = closing**2 / (2.0 * np.maximum(obstacles.gap - 1.0, 0.1))
+            assert obstacles.braking is not None  # Obstacles.__post_init__ fills it
             stop_point = np.isfinite(obstacles.braking)
             stopping = stop_point & (obstacle_need >= 0.75 * np.where(stop_point, obstacles.braking, 0.0))
             obstacle_accel = np.where(stop_point, np.where(stopping, -obstacle_need, np.inf), free[k] - term)

@@ -26,8 +26,6 @@ from simcars.envs import Action, World, WorldConfig
 from simcars.envs.world.extraction import ExtractionParams, extract_all
 from simcars.envs.world.planner import RewardProfile, candidate_grid, first_best, lane_options, simulate_candidates
 from simcars.replay import ConfigError, SceneError, read_highd
-from simcars.replay.builtin import builtin_scenes_dir
-from simcars.replay.scenes import load_scene
 
 #: Car 1 action 2: t0 = 12880 ms (frame 323), H = 3360 ms (84 frames); the reference's weights (Eigen QR) and its
 #: observed outcome (reward_learning_car1_action2_summary.txt).
@@ -218,31 +216,13 @@ def test_last_action_headway_is_read_at_the_data_end(recording):
     assert observed.lane_transitions == 0 and observed.max_env_force > 0
 
 
-def test_vectorised_timeline_equals_a_recorded_rollout(recording):
-    scene = sorted(builtin_scenes_dir().glob("scene-*.json"))[0]
-    _, builtin = load_scene(scene)
-    for rec, config in ((recording, WorldConfig.reference()), (builtin, WorldConfig())):
-        first, last = rec.frame_range
-        last = min(last, first + 400)
-        fast = RecordedTimeline(rec, first, last, config=config)
-        slow = RecordedTimeline(rec, first, last, config=config, method="rollout")
-        assert fast.body_ids == slow.body_ids
-        for name in ("speed", "headway", "force", "transition"):
-            np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
-        some = list(fast.body_ids[::5])
-        rows = RecordedTimeline(rec, first, last, config=config, observed_ids=some)
-        for name in ("speed", "headway", "force", "transition"):
-            np.testing.assert_array_equal(getattr(rows, name), getattr(fast, name)[:, ::5], err_msg=name)
-    assert np.any(fast.transition != 0)              # the built-in scene has lane changes
-
-
 def test_bad_timeline_requests(recording):
     timeline = RecordedTimeline(recording, 100, 200, observed_ids=[1, 2])
     with pytest.raises(SceneError, match="outside the timeline"):
         timeline.observed(1, 150, 100)
     with pytest.raises(SceneError, match="not in the recorded timeline"):
         timeline.observed(3, 120, 10)
-    with pytest.raises(ConfigError):
-        RecordedTimeline(recording, 1, 10, method="fast")
+    with pytest.raises(SceneError, match="empty timeline"):
+        RecordedTimeline(recording, 900, 800)
     with pytest.raises(ConfigError, match="actions 0..3"):
         learn_profile(recording, 1, extract_all(recording)[1], 7)

@@ -36,8 +36,7 @@ import pytest
 from reference_data import REFERENCE
 
 from simcars.envs import Action, World, WorldConfig
-from simcars.envs.world.forces import BodyGeometry, recorded_environment
-from simcars.envs.world.trig import Trig
+from simcars.envs.world.recorded_window import recorded_outputs
 from simcars.replay import read_highd
 
 STEM = "scene-1-2_follows_1-2_independent"
@@ -192,8 +191,8 @@ def test_recorded_quantities_match_reference(recording, probe):
     world = World.from_recording(recording, 2, config=WorldConfig.reference())
     states = world.recorded
     column = world.column(car)
-    fx, fy, _, headway, lonvel = recorded_environment(states, BodyGeometry.of(world.params),
-                                                      Trig(table=True, mirrored=True), exact_contact=False)
+    outputs = recorded_outputs(recording, states.first_frame, states.last_frame, world.body_ids,
+                               config=WorldConfig.reference())
     errors: dict[str, float] = {}
     for line in recorded_lines:
         frame = int(frame_of(line["t"][1][0]))
@@ -208,8 +207,8 @@ def test_recorded_quantities_match_reference(recording, probe):
             "acc": [states.field("ax")[row, column], states.field("ay")[row, column]],
             "angvel": [states.field("yaw_rate")[row, column]],
             "angacc": [states.field("yaw_accel")[row, column]],
-            "lonvel": [lonvel[row, column]], "envF": [fx[row, column], fy[row, column]],
-            "dh": [headway[row, column]],
+            "lonvel": [outputs.speed[row, column]], "envF": [outputs.env_fx[row, column], outputs.env_fy[row, column]],
+            "dh": [outputs.headway[row, column]],
         }
         valid = {"vel": states.velocity_valid, "angvel": states.velocity_valid, "lonvel": states.velocity_valid,
                  "acc": states.accel_valid, "angacc": states.accel_valid}
