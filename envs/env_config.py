@@ -21,7 +21,7 @@ from simcars.replay import DATASETS, ConfigError, Recording
 from .rewards import DEFAULT_REWARD_PROFILE, coerce_profile
 from .world import SPEED_GOALS, RewardProfile, WorldConfig
 
-__all__ = ["EnvConfig", "OPTION_DOCS", "default_config", "make_config"]
+__all__ = ["EnvConfig", "OPTION_DOCS", "default_config", "make_config", "merge_options"]
 
 ACTION_TYPES = ("goal", "continuous")
 OBSERVATION_TYPES = ("kinematics",)
@@ -320,3 +320,16 @@ def make_config(options: Mapping[str, Any], kind: str) -> EnvConfig:
     if kind == "gym" and "render_follow" not in values:
         values["render_follow"] = "ego"
     return EnvConfig(**values)
+
+
+def merge_options(config: object, options: Mapping[str, Any]) -> dict[str, Any]:
+    """The options of highway-env's ``config={...}`` (a mapping of option names, or None) with the keyword
+    ``options``; ConfigError if ``config`` is not such a mapping or names an option also given as a keyword."""
+    if config is None:
+        return dict(options)
+    if not isinstance(config, Mapping) or not all(isinstance(key, str) for key in config):
+        raise ConfigError(f"config must be a mapping of option names to values, got {config!r}")
+    twice = sorted(set(config) & set(options))
+    if twice:
+        raise ConfigError(f"option(s) {twice} given both in config= and as keywords; give each once")
+    return {**config, **options}

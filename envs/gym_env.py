@@ -2,19 +2,22 @@
 in a background mode.
 
 ``gym.make("SimCARS-highD-v0", **options)`` (every option: ``default_config("gym")``; unknown or bad ones raise
-ConfigError). Each ``reset`` picks the ego — option ``ego_id``, ``reset(options={"ego_id": id})``, or a vehicle
-drawn with the reset seed among the recording's eligible vehicles (vehicles whose log lets a simulation start
-before the episode's last decision) — and plays the window from the ego's first recorded frame for ``duration``
-seconds (to the recording's end at most): the ego enters there in its recorded state and is then driven by the
-actions (it goes on after its log ends). The episode terminates when the ego crashes or leaves the road and
+ConfigError); as in highway-env, ``config={...}`` may hold them and ``env.unwrapped.configure({...})`` changes them
+for the next ``reset()``. Each ``reset`` picks the ego — option ``ego_id``, ``reset(options={"ego_id": id})``, or a
+vehicle drawn with the reset seed among the recording's eligible vehicles (vehicles whose log lets a simulation
+start before the episode's last decision) — and plays the window from the ego's first recorded frame for
+``duration`` seconds (to the recording's end at most): the ego enters there in its recorded state and is then driven
+by the actions (it goes on after its log ends). The episode terminates when the ego crashes or leaves the road and
 truncates at the window's end. Internally each episode is a one-agent ``SimCARSParallelEnv`` (same actions,
 observations, rewards, backgrounds, ``infos``).
 
-``clone()`` / ``restore(snapshot)`` save and restore the episode (World state + bookkeeping).
+``clone()`` / ``restore(snapshot)`` save and restore the episode (World state + bookkeeping). Environments pickle
+and deep-copy (a copy's renderer draws afresh).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -23,7 +26,7 @@ import numpy as np
 from simcars.replay import ConfigError
 
 from .actions import action_type
-from .env_config import make_config
+from .env_config import make_config, merge_options
 from .env_data import EpisodeFrames, is_vehicle, resolve_recording
 from .observations import observation_type
 from .pettingzoo_env import EnvSnapshot, SimCARSParallelEnv
@@ -36,26 +39,41 @@ class SimCARSEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
 
-    def __init__(self, render_mode: str | None = None, **options):
+    def __init__(self, render_mode: str | None = None, config: Mapping[str, Any] | None = None, **options):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                               f"{render_mode!r}")
-        self.config = make_config(options, "gym")
         self.render_mode = render_mode
-        self.recording = resolve_recording(self.config.dataset, self.config.data_dir, self.config.recording)
-        rate = self.recording.meta.frame_rate
-        self._step = self.config.decision_frames(rate)
-        self._length = max(int(round(self.config.duration * rate)), self._step)
+        self._build(merge_options(config, options))
+
+    def configure(self, config: Mapping[str, Any]) -> None:
+        """Change options, as highway-env's ``configure``: the options of ``config`` replace the current ones (the
+        rest are kept); the environment is rebuilt with them (spaces included) and the next ``reset()`` starts an
+        episode under them. ConfigError (nothing changed) for an unknown option or a bad value."""
+        before = dict(self.__dict__)
+        try:
+            self._build({**self._options, **merge_options(config, {})})
+        except ConfigError:
+            self.__dict__.clear()
+            self.__dict__.update(before)
+            raise
+
+    def _build(self, options: dict[str, Any]) -> None:
+        config = make_config(options, "gym")
+        recording = resolve_recording(config.dataset, config.data_dir, config.recording)
+        rate = recording.meta.frame_rate
+        self.config, self.recording, self._options = config, recording, options
+        self._step = config.decision_frames(rate)
+        self._length = max(int(round(config.duration * rate)), self._step)
         self.metadata = {**type(self).metadata, "render_fps": rate / self._step}
-        self.eligible = tuple(i for i, t in self.recording.tracks.items() if self._can_be_ego(t))
+        self.eligible = tuple(i for i, t in recording.tracks.items() if self._can_be_ego(t))
         if not self.eligible:
-            raise ConfigError(f"recording {self.recording.meta.recording_id} has no vehicle that can be an ego")
-        if self.config.ego_id is not None:
-            self._check_ego(self.config.ego_id)
-        self.action_space = action_type(self.config.action_type, self.config.speed_goals,
-                                        self.config.goal_space).space()
-        self.observation_space = observation_type(self.config.observation_type, self.config.neighbours,
-                                                  self.config.observation_range).space()
+            raise ConfigError(f"recording {recording.meta.recording_id} has no vehicle that can be an ego")
+        if config.ego_id is not None:
+            self._check_ego(config.ego_id)
+        self.action_space = action_type(config.action_type, config.speed_goals, config.goal_space).space()
+        self.observation_space = observation_type(config.observation_type, config.neighbours,
+                                                  config.observation_range).space()
         self.episode: SimCARSParallelEnv | None = None
         self.ego_id: int | None = None
         self._agent: str | None = None

@@ -32,12 +32,15 @@ start within the next ``REBASE_STEPS`` + 1 decisions, plus every simulated body;
 bodies on the road (≈ 55 on the built-in highD recording), not every body of the window (≈ 100 in 20 s).
 
 Reset ``options`` are accepted and ignored (the episode is fixed at construction; PettingZoo's API test passes
-arbitrary options).
+arbitrary options). As in highway-env, ``parallel_env(config={...})`` may hold the options and
+``env.configure({...})`` changes them (the environment is rebuilt; call ``reset()`` next). Environments pickle and
+deep-copy.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,7 +51,7 @@ from simcars.replay import ConfigError
 
 from .actions import KEEP, ContinuousAction, GoalAction, action_type, update_lane_goals
 from .background import make_background
-from .env_config import EnvConfig, make_config
+from .env_config import EnvConfig, make_config, merge_options
 from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
 from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
@@ -68,11 +71,14 @@ TERMINAL_ENDS = ("crash", "off_road")
 REBASE_STEPS = 10
 
 
-def parallel_env(dataset: str = "highd", data_dir=None, recording=None, window=None, agents="all", *,
-                 render_mode: str | None = None, **options) -> SimCARSParallelEnv:
-    """A PettingZoo ParallelEnv over a recording window (module docstring; every option: ``default_config``)."""
-    return SimCARSParallelEnv(render_mode=render_mode, dataset=dataset, data_dir=data_dir, recording=recording,
-                              window=window, agents=agents, **options)
+def parallel_env(dataset: str | None = None, data_dir=None, recording=None, window=None, agents=None, *,
+                 render_mode: str | None = None, config: Mapping[str, Any] | None = None,
+                 **options) -> SimCARSParallelEnv:
+    """A PettingZoo ParallelEnv over a recording window (module docstring; every option and its default:
+    ``default_config``; the first five may be given by position, None meaning the default)."""
+    named = {"dataset": dataset, "data_dir": data_dir, "recording": recording, "window": window, "agents": agents}
+    options.update({name: value for name, value in named.items() if value is not None})
+    return SimCARSParallelEnv(render_mode=render_mode, config=config, **options)
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +100,23 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
     metadata: dict[str, Any] = {"name": "simcars_parallel_v0", "render_modes": ["human", "rgb_array"],
                                 "render_fps": 5, "is_parallelizable": True}
 
-    def __init__(self, render_mode: str | None = None, **options):
+    def __init__(self, render_mode: str | None = None, config: Mapping[str, Any] | None = None, **options):
+        self._build(merge_options(config, options), render_mode)
+
+    def configure(self, config: Mapping[str, Any]) -> None:
+        """Change options, as highway-env's ``configure``: the options of ``config`` replace the current ones (the
+        rest are kept) and the environment is rebuilt with them; call ``reset()`` next. ConfigError (nothing
+        changed) for an unknown option or a bad value."""
+        before = dict(self.__dict__)
+        try:
+            self._build({**self._options, **merge_options(config, {})}, self.render_mode)
+        except ConfigError:
+            self.__dict__.clear()
+            self.__dict__.update(before)
+            raise
+
+    def _build(self, options: dict[str, Any], render_mode: str | None) -> None:
+        self._options = options
         config = make_config(options, "parallel")
         window: tuple[int, int] | None
         if config.agents == "scene":

@@ -83,6 +83,16 @@ class Renderer:
         self._window: tuple[pygame.Surface, pygame.time.Clock] | None = None     # screen and clock (human mode)
         self._font = None
 
+    def __getstate__(self) -> dict:
+        """Pickled (and deep-copied) without its pygame objects (the module, the cached map canvas, the font, the
+        window): a copy draws afresh, and in human mode opens a window of its own."""
+        state = dict(self.__dict__)
+        state.update(pygame=self.pygame is not None, _static=None, _window=None, _font=None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state, pygame=_pygame() if state["pygame"] else None)
+
     # ----------------------------------------------------------------------------------------------- drawing
 
     def draw(self, world, roles: np.ndarray, follow: int | None = None) -> np.ndarray:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 
 import numpy as np
@@ -151,6 +151,11 @@ class RecordingMeta:
             raise ConfigError(f"frame rate must be a positive number of Hz, got {self.frame_rate}")
         object.__setattr__(self, "attributes", MappingProxyType(dict(self.attributes)))
 
+    def __reduce__(self):
+        """Pickled (and deep-copied) with its attributes as a plain dict; the read-only view cannot be."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return (type(self), tuple({**values, "attributes": dict(self.attributes)}.values()))
+
     @property
     def frame_step(self) -> float:
         """Time between frames (s)."""
@@ -181,6 +186,10 @@ class Recording:
         object.__setattr__(self, "tracks", MappingProxyType(by_id))
         object.__setattr__(self, "road_map", road_map)
         object.__setattr__(self, "source", source)
+
+    def __reduce__(self):
+        """Pickled (and deep-copied) with its tracks as a plain dict; the read-only view cannot be."""
+        return (type(self), (self.meta, dict(self.tracks), self.road_map, self.source))
 
     def __repr__(self) -> str:
         first, last = self.frame_range if self.tracks else (0, -1)

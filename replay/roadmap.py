@@ -189,6 +189,10 @@ class RoadMap:
         self._lanes: Mapping[int, Lane] = MappingProxyType(by_id)
         self._ids = np.array(list(by_id), dtype=np.int64)
 
+    def __reduce__(self):
+        """Pickled (and deep-copied) as its lanes; the read-only view cannot be."""
+        return (type(self), (list(self._lanes.values()),))
+
     @property
     def lanes(self) -> Mapping[int, Lane]:
         """Lanes by id (read-only)."""

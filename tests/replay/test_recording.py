@@ -2,12 +2,25 @@
 
 from __future__ import annotations
 
+import copy
 import math
+import pickle
+from types import MappingProxyType
 
 import numpy as np
 import pytest
 
-from simcars.replay import ConfigError, Recording, RecordingMeta, SceneError, Track, unwrap_heading
+from simcars.replay import (
+    ConfigError,
+    Recording,
+    RecordingMeta,
+    SceneError,
+    Track,
+    read_highd,
+    read_levelx,
+    unwrap_heading,
+)
+from simcars.replay.builtin import builtin_dir
 from simcars.replay.highd_map import highd_road_map
 
 
@@ -61,3 +74,16 @@ def test_errors_name_the_offending_value():
 def test_unwrap_removes_two_pi_jumps():
     raw = np.array([math.pi - 0.01, -math.pi + 0.01, math.pi - 0.02])
     assert np.max(np.abs(np.diff(unwrap_heading(raw)))) < 0.05
+
+
+@pytest.mark.parametrize("dataset", ["highd", "exid"])
+def test_recordings_pickle_and_deep_copy_read_only(dataset):
+    original = read_highd(builtin_dir(dataset), 1) if dataset == "highd" else read_levelx(builtin_dir(dataset), 1)
+    for twin in (pickle.loads(pickle.dumps(original)), copy.deepcopy(original)):
+        assert repr(twin.meta) == repr(original.meta) and isinstance(twin.meta.attributes, MappingProxyType)
+        assert isinstance(twin.tracks, MappingProxyType) and twin.track_ids == original.track_ids
+        for track_id, track in original.tracks.items():
+            np.testing.assert_array_equal(twin.track(track_id).position, track.position)
+        assert isinstance(twin.road_map.lanes, MappingProxyType)
+        assert list(twin.road_map.lanes) == list(original.road_map.lanes)
+        np.testing.assert_array_equal(twin.road_map.bounds(), original.road_map.bounds())
