@@ -8,8 +8,9 @@ vehicle drawn with the reset seed among the recording's eligible vehicles (vehic
 start before the episode's last decision) — and plays the window from the ego's first recorded frame for
 ``duration`` seconds (to the recording's end at most): the ego enters there in its recorded state and is then driven
 by the actions (it goes on after its log ends). The episode terminates when the ego crashes or leaves the road and
-truncates at the window's end. Internally each episode is a one-agent ``SimCARSParallelEnv`` (same actions,
-observations, rewards, backgrounds, ``infos``).
+truncates when it leaves the map along a road or at the window's end (``info["end"]``, with its ``summary``).
+Internally each episode is a one-agent ``SimCARSParallelEnv`` (same actions, observations, rewards, backgrounds,
+``infos``).
 
 ``clone()`` / ``restore(snapshot)`` save and restore the episode (World state + bookkeeping). Environments pickle
 and deep-copy (a copy's renderer draws afresh).
@@ -146,6 +147,13 @@ class SimCARSEnv(gym.Env):
             self.episode.close()
 
     # ------------------------------------------------------------------------------------------------ extras
+
+    def episode_summary(self) -> dict[str, float | int | None]:
+        """The ego's episode so far: whether it collided, was at fault, left the road; its progress (m) and ADE /
+        FDE (m) against its log (``SimCARSParallelEnv.episode_summary``)."""
+        if self.episode is None:
+            raise ConfigError("call reset() before episode_summary()")
+        return self.episode.episode_summary()
 
     def keep_action(self):
         """The goal action keeping the ego's lane with the speed goal nearest its current speed."""

@@ -1,6 +1,7 @@
 """What the agents get after a decision interval of the PettingZoo environment (``pettingzoo_env`` module
 docstring): the interval's outcome (with the values captured at the last recorded frame of replayed agents whose
-log ends inside the interval), why agents leave, their observations and their infos.
+log ends inside the interval), the step's facts (``episode_metrics``), why agents leave, their observations and
+their infos.
 
 ``IntervalResults`` is a base class of ``SimCARSParallelEnv``.
 """
@@ -11,6 +12,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from simcars.replay import Recording
+
+from .episode_metrics import agent_summary, collision_partners, logged_positions, metre_or_none, record_step
 from .world import METRICS, Outcome, World
 
 if TYPE_CHECKING:
@@ -26,6 +30,7 @@ class IntervalResults:
 
     # The attributes of the environment (``SimCARSParallelEnv._setup``) used here.
     config: EnvConfig
+    recording: Recording
     frames: EpisodeFrames
     controlled: bool
     world: World
@@ -68,18 +73,43 @@ class IntervalResults:
             for a, (values, _) in captured.items():
                 k = position[a]
                 lt[k], fs[k], dh[k], mef[k] = values
+        fault = None if raw.max_fault_force is None else raw.max_fault_force[0]
         return Outcome(lane_transitions=lt, final_speed=fs, dist_headway=dh, max_env_force=mef,
                        action_done=raw.action_done[0], present=raw.present[0], body_ids=raw.body_ids,
-                       frame=raw.frame)
+                       frame=raw.frame, max_fault_force=fault)
 
-    def _ends(self, rows: np.ndarray, outcome: Outcome, frame: int) -> dict[int, str]:
+    def _facts(self, rows: np.ndarray, outcome: Outcome, frame: int) -> dict[str, np.ndarray]:
+        """The per-step facts of agents ``rows`` at decision ``frame`` (``episode_metrics``), recorded into their
+        accumulators: (K,) ``crashed``, ``at_fault``, ``off_road``, ``map_exit`` (left the map along a road) and
+        ``log_divergence_m``."""
+        columns = self._columns[rows]
+        s = self.world.state
+        present = s.present[0, columns] == 1
+        positions = np.stack([s.px[0, columns], s.py[0, columns]], axis=1)
+        lanes = s.lanes[0, columns]
+        off_lanes = present & ~lanes.any(axis=1) if lanes.shape[1] else np.zeros(len(rows), dtype=bool)
+        map_exit = np.zeros(len(rows), dtype=bool)
+        for k in np.flatnonzero(off_lanes).tolist():
+            map_exit[k] = self.recording.road_map.past_end(positions[k])
+        force = self.config.crash_force
+        crashed = outcome.max_env_force > force
+        at_fault = crashed if outcome.max_fault_force is None else outcome.max_fault_force > force
+        off_road = off_lanes & ~map_exit
+        divergence = np.full(len(rows), np.nan)
+        logged = logged_positions(self.recording, self.agent_ids[rows[present]], frame)
+        divergence[present] = record_step(self._arrays, rows[present], positions[present], logged, crashed[present],
+                                          at_fault[present], off_road[present])
+        return {"crashed": crashed, "at_fault": at_fault, "off_road": off_road, "map_exit": map_exit,
+                "log_divergence_m": divergence}
+
+    def _ends(self, rows: np.ndarray, facts: dict[str, np.ndarray], frame: int) -> dict[int, str]:
         """Why agents ``rows`` leave at decision ``frame`` (row → reason), for those that do."""
         if self.controlled:
-            crashed = outcome.max_env_force > self.config.crash_force
+            crashed = facts["crashed"]
             ends = dict.fromkeys(rows[crashed].tolist(), "crash")
-            lanes = self.world.state.lanes[0, self._columns[rows]]
-            if self.config.terminate_off_road and lanes.shape[1]:
-                ends.update(dict.fromkeys(rows[~lanes.any(axis=1) & ~crashed].tolist(), "off_road"))
+            ends.update(dict.fromkeys(rows[facts["map_exit"] & ~crashed].tolist(), "map_exit"))
+            if self.config.terminate_off_road:
+                ends.update(dict.fromkeys(rows[facts["off_road"] & ~crashed].tolist(), "off_road"))
         else:
             ends = dict.fromkeys(rows[self._log_end[rows] <= frame].tolist(), "log_end")
         if frame >= self.frames.end:
@@ -98,18 +128,25 @@ class IntervalResults:
         return result
 
     def _infos(self, rows: np.ndarray, names: list[str], frame: int, metrics: np.ndarray, outcome: Outcome,
-               captured: dict, ends: dict) -> dict:
-        """infos of the agents ``rows`` (named ``names``) after a step (module docstring)."""
+               captured: dict, ends: dict, facts: dict[str, np.ndarray]) -> dict:
+        """infos of the agents ``rows`` (named ``names``) after a step (module docstring, ``episode_metrics``)."""
         frames = [int(self._log_end[a]) if a in captured else frame for a in rows.tolist()] if captured \
             else [frame] * len(rows)
+        partners = collision_partners(self.world, self._columns[rows])
         m0, m1, m2, m3, m4 = METRICS
         infos = {}
-        for name, track, at, (r0, r1, r2, r3, r4), lt, fs, dh, mef in zip(
+        for k, (name, track, at, (r0, r1, r2, r3, r4), lt, fs, dh, mef) in enumerate(zip(
                 names, self.agent_ids[rows].tolist(), frames, metrics.tolist(), outcome.lane_transitions.tolist(),
-                outcome.final_speed.tolist(), outcome.dist_headway.tolist(), outcome.max_env_force.tolist()):
+                outcome.final_speed.tolist(), outcome.dist_headway.tolist(), outcome.max_env_force.tolist())):
+            a = int(rows[k])
             infos[name] = {"track_id": track, "frame": at, "metrics": {m0: r0, m1: r1, m2: r2, m3: r3, m4: r4},
                            "outcome": {"lane_transitions": lt, "final_speed": fs, "headway": dh,
-                                       "max_env_force": mef}}
+                                       "max_env_force": mef},
+                           "crashed": bool(facts["crashed"][k]), "at_fault": bool(facts["at_fault"][k]),
+                           "collided_with": partners[k], "off_road": bool(facts["off_road"][k]),
+                           "progress_m": float(self._arrays["progress_m"][a]),
+                           "log_divergence_m": metre_or_none(facts["log_divergence_m"][k])}
         for a, end in ends.items():
             infos[self.possible_agents[a]]["end"] = end
+            infos[self.possible_agents[a]]["summary"] = agent_summary(self._arrays, a)
         return infos

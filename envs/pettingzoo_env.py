@@ -12,14 +12,18 @@ recorded state. It leaves:
   decision frame at or after its log's last frame, with the observation, reward and infos of that last recorded
   frame;
 * ``agent_mode="controlled"`` (default; agents drive by their actions, ``actions``): terminated when it crashes
-  (|F_env| > ``crash_force`` within the interval) or leaves the road (centre on no lane, ``terminate_off_road``),
-  and is then removed from the World (``World.remove``). A controlled agent is simulated from its entry (from the
-  frame after its first recorded frame when it enters there: a simulation starts where the recorded acceleration
-  exists, docs/method.md, "Recorded bodies") and goes on after its log ends.
+  (|F_env| > ``crash_force`` within the interval) or leaves the road (centre on no lane beside the road,
+  ``terminate_off_road``), truncated when it leaves the map along a road (past the end of a lane no lane continues,
+  ``RoadMap.past_end``: the end of the recorded area), and then removed from the World (``World.remove``). A
+  controlled agent is simulated from its entry (from the frame after its first recorded frame when it enters there:
+  a simulation starts where the recorded acceleration exists, docs/method.md, "Recorded bodies") and goes on after
+  its log ends.
 
 Every live agent is truncated at the episode's last decision frame. ``infos[agent]`` holds ``metrics`` (r0..r4 of
 the interval, ``rewards``), ``outcome`` (lane transitions, final speed m/s, headway m, max |F_env| N), ``track_id``,
-``frame`` and, when it leaves, ``end`` ("crash", "off_road", "log_end", "episode_end"); no wall-clock timings.
+``frame``, the step's facts ``crashed``, ``at_fault``, ``collided_with``, ``off_road``, ``progress_m``,
+``log_divergence_m`` (``episode_metrics``) and, when it leaves, ``end`` ("crash", "off_road", "map_exit",
+"log_end", "episode_end") with its ``summary``; ``episode_summary()`` pools the agents. No wall-clock timings.
 Terminations and truncations are Python bools; rewards Python floats. The other bodies move by the ``background``
 mode (``background``). Everything is deterministic (no randomness in stepping).
 
@@ -50,9 +54,11 @@ from pettingzoo import ParallelEnv
 from simcars.replay import ConfigError
 
 from .actions import KEEP, ContinuousAction, GoalAction, action_type, update_lane_goals
+from .active_world import REBASE_STEPS, ActiveWorld
 from .background import make_background
 from .env_config import EnvConfig, make_config, merge_options
 from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
+from .episode_metrics import episode_summary, new_accumulators, start_agents
 from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
 from .rewards import ProfileTable, interval_rewards
@@ -65,10 +71,10 @@ logger = logging.getLogger(__name__)
 _PX, _PY, _VX, _VY, _COS, _SIN = (REAL[k] for k in ("px", "py", "vx", "vy", "cos_h", "sin_h"))
 _CUMLT, _PRESENT, _MODE = INT["lane_transitions"], INT["present"], INT["mode"]
 PENDING, LIVE, DONE = 0, 1, 2
-#: ``end`` reasons that terminate an agent (the others truncate it: "log_end", "episode_end").
+#: ``end`` reasons that terminate an agent (the others truncate it: "map_exit", "log_end", "episode_end").
 TERMINAL_ENDS = ("crash", "off_road")
-#: Every REBASE_STEPS decisions the active World is rebuilt with the bodies that exist then or soon (``_rebase``).
-REBASE_STEPS = 10
+#: ``end`` reasons after which the agent's body leaves the World.
+REMOVED_ENDS = (*TERMINAL_ENDS, "map_exit")
 
 
 def parallel_env(dataset: str | None = None, data_dir=None, recording=None, window=None, agents=None, *,
@@ -94,7 +100,7 @@ class EnvSnapshot:
     agents: tuple[str, ...]
 
 
-class SimCARSParallelEnv(IntervalResults, ParallelEnv):
+class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
     """See the module docstring. Build with ``parallel_env(...)``."""
 
     metadata: dict[str, Any] = {"name": "simcars_parallel_v0", "render_modes": ["human", "rgb_array"],
@@ -226,6 +232,7 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
             "torque": np.full(count, np.nan),
             "steer": np.full(count, np.nan),
             "lt_base": np.zeros(count, dtype=np.int64),
+            **new_accumulators(count),
         }
         entering = np.nonzero(self._entry == self.frames.first)[0]
         self._enter(entering)
@@ -269,10 +276,13 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
                     captured[int(a)] = self._snapshot_of(int(a))
         outcome = self._interval_outcome(rows, captured)
         rewards, metrics = interval_rewards(outcome, self._profiles, rows)
-        ends = self._ends(rows, outcome, following)
+        facts = self._facts(rows, outcome, following)
+        ends = self._ends(rows, facts, following)
+        infos = self._infos(rows, [self.possible_agents[a] for a in rows.tolist()], following, metrics, outcome,
+                            captured, ends, facts)
         for a, end in ends.items():
             arrays["status"][a] = DONE
-            if end in TERMINAL_ENDS:
+            if end in REMOVED_ENDS:
                 world.remove(int(self.agent_ids[a]))
         entering = np.nonzero((arrays["status"] == PENDING) & (self._entry == following))[0]
         self._enter(entering)
@@ -285,7 +295,6 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
         terminations, truncations = dict.fromkeys(acted, False), dict.fromkeys(acted, False)
         for a, end in ends.items():
             (terminations if end in TERMINAL_ENDS else truncations)[names[a]] = True
-        infos = self._infos(rows, acted, following, metrics, outcome, captured, ends)
         for a in entering.tolist():
             name = names[a]
             rewards_out[name] = 0.0
@@ -299,52 +308,6 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
 
     # ------------------------------------------------------------------------------------------------ parts
 
-    def _rebase(self, old: World | None) -> None:
-        """Make the active World: the bodies of the window that exist now or start within the look-ahead
-        (``REBASE_STEPS`` + 1 decisions), plus every body still simulated; bodies whose log has ended (and that
-        are not simulated) or that were removed are dropped. The active World is a ``World.subset`` of the
-        window's World (constants, and recorded states from the current frame − 1 on); kept bodies carry their state
-        over, new ones start from the window's initial state (they are not recorded yet, so they are absent).
-        ``old`` None: reset."""
-        master = self._master
-        if old is None:
-            frame = self.frames.first
-            self._gone = np.zeros(master.num_bodies, dtype=bool)
-        else:
-            frame = old.frame
-            mode = old.state.ints[_MODE, 0]
-            self._gone[self._active[mode == BodyMode.REMOVED]] = True
-            simulated = self._active[mode == BodyMode.CONTROLLED]
-        first, last = self._master_lives.T
-        wanted = (first <= frame + self._lookahead) & (last >= frame) & ~self._gone
-        if old is not None:
-            wanted[simulated] = True
-        active = np.nonzero(wanted)[0]
-        master.state.frame = frame            # never stepped: its frame tells subset to keep records from frame − 1
-        world = master.subset(master.body_ids[active])
-        state = world.state
-        if old is not None:
-            position = np.full(master.num_bodies, -1, dtype=np.int64)
-            position[self._active] = np.arange(len(self._active))
-            kept = position[active] >= 0
-            source = position[active][kept]
-            target = np.nonzero(kept)[0]
-            state.real[:, :, target] = old.state.real[:, :, source]
-            state.ints[:, :, target] = old.state.ints[:, :, source]
-            state.lanes[:, target] = old.state.lanes[:, source]
-            joined = master.body_ids[active[~kept]]
-        else:
-            joined = master.body_ids[active]
-        self._set_world(world, active)
-        self._background.rebase(world, joined)
-
-    def _set_world(self, world: World, active: np.ndarray) -> None:
-        self.world = world
-        self._active = active
-        column = np.full(self._master.num_bodies, -1, dtype=np.int64)
-        column[active] = np.arange(len(active))
-        self._columns = column[self._agent_master]
-
     def _live_rows(self) -> np.ndarray:
         return np.nonzero(self._arrays["status"] == LIVE)[0]
 
@@ -354,6 +317,8 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
             return
         arrays = self._arrays
         arrays["status"][rows] = LIVE
+        columns = self._columns[rows]
+        start_agents(arrays, rows, np.stack([self.world.state.px[0, columns], self.world.state.py[0, columns]], 1))
         containing = self.world.state.lanes[0, self._columns[rows]]
         arrays["lane_goal"][rows] = update_lane_goals(arrays["lane_goal"][rows], containing, self.world.lane_index)
 
@@ -433,6 +398,13 @@ class SimCARSParallelEnv(IntervalResults, ParallelEnv):
         if not self._arrays:
             raise ConfigError("call reset() before state()")
         return self._global.state(self.world, self._active, self._agent_master[self._live_rows()])
+
+    def episode_summary(self) -> dict[str, float | int | None]:
+        """Collision, at-fault and off-road rates, mean progress (m) and ADE / FDE (m) against the log of the
+        agents that have entered so far (``episode_metrics``); ConfigError before ``reset()``."""
+        if not self._arrays:
+            raise ConfigError("call reset() before episode_summary()")
+        return episode_summary(self._arrays, np.flatnonzero(self._arrays["status"] != PENDING))
 
     def keep_action(self, agent: str):
         """The ``goal`` action that keeps the agent's lane with the speed goal nearest its current speed."""

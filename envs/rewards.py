@@ -13,6 +13,12 @@ For an agent acting at frame b with the next decision at b + k, the outcome is r
 ``DEFAULT_REWARD_PROFILE`` is a hand-set profile, not a fitted one: keep a headway (r1, weight 1), drive fast (r2,
 weight 1), do not collide (r4, weight 2); lane changes and slowness are neutral. Profiles fitted by
 ``simcars.analysis`` (or any RewardProfile) can be given per agent.
+
+Terms and signs: every metric is ≥ 0 — r0 ∈ (0, 0.5], r1 and r4 ∈ [0, 1], r2 > 0 (1 at the speed limit, more
+above it), r3 > 0 — and adds w_k·r_k, so with non-negative weights a reward is never negative. There is no
+separate crash penalty: a crash step loses r4's term (with the default profile it pays r1 + r2 instead of
+r1 + r2 + 2) and ends the agent, which forgoes every later reward; leaving the road or the map earns nothing more
+either. A negative weight (or bias) makes its term a cost.
 """
 
 from __future__ import annotations

@@ -143,6 +143,15 @@ class Lane:
         return LanePoint(self.id, s, offset, _frozen(feet[k]), math.atan2(direction[1], direction[0]))
 
 
+def _centre_distance(lane: Lane, projected: LanePoint, point: np.ndarray) -> float:
+    """Distance (m) from ``point`` to ``lane``'s centre line itself (its ``projected`` point; beyond the ends, the
+    end point rather than the extended segment)."""
+    assert lane.centre is not None  # __post_init__ derives it
+    if 0.0 <= projected.s <= lane.length:
+        return abs(projected.offset)
+    return float(np.hypot(*(point - lane.centre[-1 if projected.s > lane.length else 0])))
+
+
 def _inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Even-odd point-in-polygon test, with points within BOUNDARY_TOLERANCE of an edge counted inside."""
     a = polygon
@@ -237,6 +246,17 @@ class RoadMap:
         candidates = self.lanes_at(point) or self.lane_ids
         projections = [self._lanes[i].project(point) for i in candidates]
         return min(projections, key=lambda lp: abs(lp.offset))
+
+    def past_end(self, point: np.ndarray) -> bool:
+        """Whether ``point`` (2,) has left the map along a road: on no lane, and its projection on the nearest
+        centre line (by distance to the line, not its extension) falls past that lane's end where no lane continues
+        it, or before its start where none leads into it. A point beside a lane has left the road instead."""
+        if not self._lanes or self.lanes_at(point):
+            return False
+        p = np.asarray(point, dtype=np.float64)
+        lane, nearest = min(((lane, lane.project(p)) for lane in self._lanes.values()),
+                            key=lambda pair: _centre_distance(pair[0], pair[1], p))
+        return (nearest.s > lane.length and not lane.successors) or (nearest.s < 0 and not lane.predecessors)
 
     def bounds(self) -> tuple[float, float, float, float]:
         """(x_min, y_min, x_max, y_max) of every lane outline (m)."""

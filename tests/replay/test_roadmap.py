@@ -52,6 +52,21 @@ def test_projection_gives_arc_length_and_left_positive_offset():
     assert beyond.s == pytest.approx(740.0) and beyond.offset == pytest.approx(0.0)
 
 
+def test_past_end_is_leaving_along_a_road_not_beside_it():
+    road = highd_road_map(UPPER, LOWER)
+    x_lo, _, x_hi, _ = road.bounds()
+    assert road.past_end((x_hi + 20.0, -30.35)) and road.past_end((x_lo - 20.0, -30.35))   # lane 7, both ends
+    assert road.past_end((x_lo - 20.0, -14.6))                                             # lane 3 drives -x
+    assert not road.past_end((100.0, -30.35))                                              # on a lane
+    assert not road.past_end((100.0, -22.0)) and not road.past_end((100.0, -45.0))         # median, verge
+    first = Lane(1, np.array([[0.0, 2.0], [50.0, 2.0]]), np.array([[0.0, -2.0], [50.0, -2.0]]), successors=(2,))
+    second = Lane(2, np.array([[50.0, 2.0], [100.0, 2.0]]), np.array([[50.0, -2.0], [100.0, -2.0]]),
+                  predecessors=(1,))
+    chained = RoadMap([first, second])
+    assert chained.past_end((120.0, 0.0)) and chained.past_end((-20.0, 0.0))
+    assert not chained.past_end((25.0, 10.0))
+
+
 def test_curved_lane_containment_and_projection():
     angles = np.linspace(0.0, math.pi / 2, 30)
     left = np.column_stack([48.0 * np.sin(angles), 52.0 - 48.0 * np.cos(angles)])   # radius 48 (inner, left turn)
