@@ -5,8 +5,9 @@ re-exported here) holds the vehicles' structural causal model. On it, the RL API
 (PettingZoo, ``pettingzoo_env``) and the Gymnasium ids ``SimCARS-highD-v0``, ``SimCARS-inD-v0``,
 ``SimCARS-exiD-v0`` (``gym_env``), registered on import; options in ``env_config`` (``EnvConfig``,
 ``default_config()``), data in ``env_data``, ``actions`` (``GoalAction`` …), ``observations``, ``rewards``,
-``background``, ``render`` (``Renderer``). Gymnasium and PettingZoo are needed only for the environments, which
-load on first use.
+``background``, ``render`` (``Renderer``), and the offline RL data of ``offline`` (``write_minari_dataset``: the
+recorded vehicles' transitions as a Minari dataset). Gymnasium and PettingZoo are needed only for the environments,
+Minari only for the datasets; they load on first use.
 """
 
 from .world import Action, BodyMode, Outcome, World, WorldConfig, WorldState
@@ -14,7 +15,8 @@ from .world import Action, BodyMode, Outcome, World, WorldConfig, WorldState
 #: Name → module of the names that load on first use (the environments import Gymnasium / PettingZoo).
 _LAZY = {"SimCARSParallelEnv": "pettingzoo_env", "EnvSnapshot": "pettingzoo_env", "parallel_env": "pettingzoo_env",
          "SimCARSEnv": "gym_env", "default_config": "env_config", "EnvConfig": "env_config",
-         "GoalAction": "actions", "Renderer": "render", "ROLE_COLOURS": "render", "box_corners": "render"}
+         "GoalAction": "actions", "Renderer": "render", "ROLE_COLOURS": "render", "box_corners": "render",
+         "minari_dataset_path": "offline", "write_minari_dataset": "offline"}
 
 __all__ = ["Action", "BodyMode", "Outcome", "World", "WorldConfig", "WorldState", "GYM_IDS", *_LAZY]
 

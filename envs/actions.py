@@ -16,6 +16,10 @@ nearest its look-ahead point (``lanes.LaneIndex``): the goal action has no "turn
 agent's controller meanwhile holds a "keep speed and lane" goal (its speed at b, its goal lane), which is what the
 'reactive' background's planner predicts for it.
 
+A recorded driver's extracted action (``world.extract_actions``: speed goal m/s, lane goal) becomes the goal action
+whose speed goal is the nearest one (``GoalAction.nearest_speed_index``) and whose lane change moves the agent's goal
+lane towards the lane goal (``lane_change_towards``).
+
 A live agent missing from the action dict repeats its previous action (goal time renewed); one that never acted
 keeps its speed (m/s, exactly) and lane.
 """
@@ -32,7 +36,7 @@ from simcars.replay import ConfigError
 
 from .world import MAX_STEER, MAX_TORQUE, LaneIndex
 
-__all__ = ["ContinuousAction", "GoalAction", "LANE_CHANGES", "action_type", "update_lane_goals"]
+__all__ = ["ContinuousAction", "GoalAction", "LANE_CHANGES", "action_type", "lane_change_towards", "update_lane_goals"]
 
 #: Lane changes of the goal action, by value.
 LANE_CHANGES = ("left", "keep", "right")
@@ -187,3 +191,25 @@ def update_lane_goals(goal: np.ndarray, containing: np.ndarray, lanes: LaneIndex
     related = (containing & same_group[goal]).any(axis=1)
     goal = np.where(containing.any(axis=1) & ~related, np.argmax(containing, axis=1), goal)
     return goal if change is None else moves[goal, change]
+
+
+def lane_change_towards(goal: np.ndarray, target: np.ndarray, lanes: LaneIndex) -> np.ndarray:
+    """(K,) lane changes (0 left / 1 keep / 2 right) that move K agents' goal lanes towards lanes they are asked
+    for: left / right where ``target`` is the goal's left / right neighbour, keep otherwise (the goal itself, a
+    lane of the goal's successor chain, a lane two or more away, another road, or no lane).
+
+    Args:
+        goal: (K,) goal lane indices as ``update_lane_goals`` leaves them without a change (−1: none).
+        target: (K,) lane indices asked for, e.g. an extracted action's lane goal (−1: none).
+        lanes: the World's LaneIndex.
+    """
+    goal = np.asarray(goal, dtype=np.int64)
+    target = np.asarray(target, dtype=np.int64)
+    change = np.full(goal.shape, KEEP, dtype=np.int64)
+    if len(lanes) == 0:
+        return change
+    moves = lane_tables(lanes)[1]
+    moved = (target >= 0) & (target != goal)
+    change[moved & (moves[goal, LEFT] == target)] = LEFT
+    change[moved & (moves[goal, RIGHT] == target)] = RIGHT
+    return change

@@ -165,14 +165,25 @@ def _path(key: str, value):
     return os.fspath(value)
 
 
-def _recording(key: str, value):
-    if value is None or isinstance(value, Recording):
+def _one_recording(key: str, value):
+    if isinstance(value, Recording):
         return value
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         return int(value)
     if isinstance(value, str) and value:
         return value
-    raise ConfigError(f"option {key!r} must be a recording id, a file prefix or a Recording, got {value!r}")
+    raise ConfigError(f"option {key!r} must be a recording id, a file prefix, a Recording, a list of them or 'all', "
+                      f"got {value!r}")
+
+
+def _recording(key: str, value):
+    if value is None or value == "all":
+        return value
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise ConfigError(f"option {key!r}: an empty list of recordings")
+        return tuple(_one_recording(key, item) for item in value)
+    return _one_recording(key, value)
 
 
 def _follow(key: str, value):
@@ -197,7 +208,8 @@ class EnvConfig:
     data_dir: str | None = option(None, _path, "directory of real recordings in the dataset's format; None: the "
                                                "built-in synthetic recording")
     recording: Any = option(None, _recording, "recording id or file prefix in data_dir, or a replay.Recording; "
-                                              "None: the first recording")
+                                              "None: the first recording. Gymnasium: also a list of them or 'all' "
+                                              "(every recording of data_dir), one drawn per episode")
     window: tuple[int, int] | None = option(None, _window, "parallel env: (first, last) frame of the episode "
                                                            "(inclusive); None: `duration` s from the first frame")
     duration: float = option(20.0, _positive, "episode length (s) when `window` is None (Gymnasium: from the ego's "
@@ -208,9 +220,17 @@ class EnvConfig:
                                             "the first built-in highD scene")
     agent_mode: str = option("controlled", _one_of(AGENT_MODES), "'controlled' (agents drive by their actions) or "
                                                                  "'replay' (agents follow their logs)")
+    fixed_agents: bool = option(False, _bool, "parallel env: every possible agent stays in `agents` from reset to the "
+                                              "episode's end (zero observations, no reward and infos 'active' False "
+                                              "while it is not live), for SuperSuit and parameter sharing")
     ego_id: int | None = option(None, lambda key, value: _integer(key, value, allow_none=True),
                                 "Gymnasium: track id of the ego vehicle; None: chosen by the reset seed among "
                                 "eligible vehicles")
+    scenes: str | None = option(None, _path, "Gymnasium: a folder of convoy scenes (meta JSONs with their trimmed "
+                                             "recordings); each episode draws a scene and an ego among its agents "
+                                             "and starts at the scene's common window")
+    random_start: bool = option(True, _bool, "Gymnasium: the reset seed draws the episode's start among the "
+                                                "ego's recorded frames (False: its first recorded frame)")
     background: str = option("replay", _one_of(BACKGROUNDS),
                              "non-agent vehicles: 'replay' (log), 'track' (simulated, tracking the log's extracted "
                              "actions), 'reactive' (the paper's planner re-planning near the agents every decision "
@@ -258,8 +278,8 @@ class EnvConfig:
     render_size: tuple[int, int] = option((800, 400), _size, "(width, height) of rendered frames (pixels)")
     render_scale: float | None = option(None, lambda key, value: _number(key, value, minimum=0.0, strict=True,
                                                                          allow_none=True),
-                                        "pixels per metre; None: fit the whole map (or 4 px/m when following a "
-                                        "vehicle)")
+                                        "pixels per metre; None: fit the whole map (a long road: its width fills 60 % "
+                                        "of the height; 4 px/m when following a vehicle)")
     render_follow: Any = option(None, _follow, "None: the whole map; 'ego': centred on the ego / first live agent; "
                                                "or a track id")
 
@@ -279,8 +299,8 @@ _CHECKS: dict[str, Callable[[str, Any], Any]] = {f.name: f.metadata["check"] for
 
 
 #: Options only one kind of environment takes.
-PARALLEL_ONLY = ("window", "agents", "scene", "agent_mode")
-GYM_ONLY = ("ego_id",)
+PARALLEL_ONLY = ("window", "agents", "scene", "agent_mode", "fixed_agents")
+GYM_ONLY = ("ego_id", "scenes", "random_start")
 
 
 def option_names(kind: str) -> tuple[str, ...]:

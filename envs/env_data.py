@@ -27,7 +27,7 @@ from simcars.replay import (
 )
 
 __all__ = ["EpisodeFrames", "NON_VEHICLE_CLASSES", "is_vehicle", "load_recording", "load_scene_agents",
-           "resolve_recording"]
+           "recording_choices", "resolve_recording"]
 
 #: Track classes that are never agents nor simulated (they always replay their logs).
 NON_VEHICLE_CLASSES = ("pedestrian", "bicycle")
@@ -43,18 +43,23 @@ def _read(dataset: str, directory: str, recording) -> Recording:
     return read_recording(directory, recording, dataset)
 
 
-def load_recording(dataset: str, data_dir: str | os.PathLike | None = None, recording=None) -> Recording:
-    """The recording ``recording`` (id or file prefix; None: the first) of ``dataset`` in ``data_dir`` (None: the
-    built-in synthetic recording of highd / ind / exid). Cached per process."""
+def _directory(dataset: str, data_dir) -> Path:
+    """The folder of ``dataset``'s recordings: ``data_dir``, or the built-in data without one."""
     if data_dir is None:
         if dataset not in BUILTIN:
             raise ConfigError(f"dataset {dataset!r} has no built-in data (built-in: {sorted(BUILTIN)}); pass "
                               f"data_dir= with its recordings")
-        directory = builtin_dir(dataset)
-    else:
-        directory = Path(data_dir)
-        if not directory.is_dir():
-            raise ConfigError(f"option 'data_dir': {directory} is not a directory")
+        return builtin_dir(dataset)
+    directory = Path(data_dir)
+    if not directory.is_dir():
+        raise ConfigError(f"option 'data_dir': {directory} is not a directory")
+    return directory
+
+
+def load_recording(dataset: str, data_dir: str | os.PathLike | None = None, recording=None) -> Recording:
+    """The recording ``recording`` (id or file prefix; None: the first) of ``dataset`` in ``data_dir`` (None: the
+    built-in synthetic recording of highd / ind / exid). Cached per process."""
+    directory = _directory(dataset, data_dir)
     if recording is None:
         ids = recording_ids(directory)
         if not ids:
@@ -63,8 +68,31 @@ def load_recording(dataset: str, data_dir: str | os.PathLike | None = None, reco
     return _read(dataset, str(directory.resolve()), recording)
 
 
+def recording_choices(dataset: str, data_dir, recording) -> tuple:
+    """The recordings an episode is drawn from (each an id, a file prefix, a Recording or None for the first):
+    option ``recording`` as one → itself; a list → its items (ids checked against ``data_dir``); ``"all"`` → every
+    recording id of ``data_dir`` (of the built-in data without one). ConfigError naming the option otherwise."""
+    if recording != "all" and not isinstance(recording, tuple):
+        return (recording,)
+    directory = _directory(dataset, data_dir)
+    ids = recording_ids(directory)
+    if recording == "all":
+        if not ids:
+            raise ConfigError(f"option 'recording' = 'all': no recordings (NN_recordingMeta.csv) in {directory}")
+        return tuple(ids)
+    missing = [r for r in recording if isinstance(r, int) and r not in ids]
+    if missing:
+        raise ConfigError(f"option 'recording': no recording {missing} in {directory}; its recordings are {ids}")
+    if data_dir is not None and any(isinstance(r, Recording) for r in recording):
+        raise ConfigError("give either Recording objects in option 'recording' or option 'data_dir', not both")
+    return recording
+
+
 def resolve_recording(dataset: str, data_dir, recording) -> Recording:
     """A Recording given as an object, or loaded by ``load_recording``; ConfigError if its dataset differs."""
+    if recording == "all" or isinstance(recording, tuple):
+        raise ConfigError("option 'recording': the PettingZoo environment plays one recording; a list or 'all' is "
+                          "for the Gymnasium environment, which draws one per episode")
     if isinstance(recording, Recording):
         if data_dir is not None:
             raise ConfigError("give either option 'recording' as a Recording or option 'data_dir', not both")

@@ -113,6 +113,6 @@ def episode_summary(arrays: dict[str, np.ndarray], rows: np.ndarray) -> dict[str
     out: dict[str, float | int | None] = {"agents": len(summaries)}
     for name, key in (("collision_rate", "crashed"), ("at_fault_rate", "at_fault"), ("off_road_rate", "off_road"),
                       ("progress_m", "progress_m"), ("ade_m", "ade_m"), ("fde_m", "fde_m")):
-        values = [float(s[key]) for s in summaries if s[key] is not None]
+        values = [float(value) for s in summaries if (value := s[key]) is not None]
         out[name] = float(np.mean(values)) if values else None
     return out

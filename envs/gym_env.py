@@ -3,11 +3,12 @@ in a background mode.
 
 ``gym.make("SimCARS-highD-v0", **options)`` (every option: ``default_config("gym")``; unknown or bad ones raise
 ConfigError); as in highway-env, ``config={...}`` may hold them and ``env.unwrapped.configure({...})`` changes them
-for the next ``reset()``. Each ``reset`` picks the ego — option ``ego_id``, ``reset(options={"ego_id": id})``, or a
-vehicle drawn with the reset seed among the recording's eligible vehicles (vehicles whose log lets a simulation
-start before the episode's last decision) — and plays the window from the ego's first recorded frame for
-``duration`` seconds (to the recording's end at most): the ego enters there in its recorded state and is then driven
-by the actions (it goes on after its log ends). The episode terminates when the ego crashes or leaves the road and
+for the next ``reset()``. Each ``reset`` draws an episode (``scenarios``): with the reset seed the recording (option
+``recording``: one, a list or "all") or convoy scene (option ``scenes``), the ego among the vehicles that can be one
+(or option ``ego_id``) and its start frame among its recorded frames (``random_start``);
+``reset(options={"recording": ..., "ego": ..., "start_frame": ...})`` fixes any of them. The episode plays
+``duration`` seconds (to the recording's end at most): the ego enters in its recorded state and is then driven by
+the actions (it goes on after its log ends). The episode terminates when the ego crashes or leaves the road and
 truncates when it leaves the map along a road or at the window's end (``info["end"]``, with its ``summary``).
 Internally each episode is a one-agent ``SimCARSParallelEnv`` (same actions, observations, rewards, backgrounds,
 ``infos``).
@@ -28,11 +29,14 @@ from simcars.replay import ConfigError
 
 from .actions import action_type
 from .env_config import make_config, merge_options
-from .env_data import EpisodeFrames, is_vehicle, resolve_recording
 from .observations import observation_type
 from .pettingzoo_env import EnvSnapshot, SimCARSParallelEnv
+from .scenarios import Scenario, Scenarios
 
-__all__ = ["SimCARSEnv"]
+__all__ = ["RESET_OPTIONS", "SimCARSEnv"]
+
+#: What ``reset(options=...)`` may fix (``scenarios`` module docstring).
+RESET_OPTIONS = ("recording", "ego", "ego_id", "start_frame")
 
 
 class SimCARSEnv(gym.Env):
@@ -61,65 +65,42 @@ class SimCARSEnv(gym.Env):
 
     def _build(self, options: dict[str, Any]) -> None:
         config = make_config(options, "gym")
-        recording = resolve_recording(config.dataset, config.data_dir, config.recording)
-        rate = recording.meta.frame_rate
-        self.config, self.recording, self._options = config, recording, options
-        self._step = config.decision_frames(rate)
-        self._length = max(int(round(config.duration * rate)), self._step)
-        self.metadata = {**type(self).metadata, "render_fps": rate / self._step}
-        self.eligible = tuple(i for i, t in recording.tracks.items() if self._can_be_ego(t))
-        if not self.eligible:
-            raise ConfigError(f"recording {recording.meta.recording_id} has no vehicle that can be an ego")
-        if config.ego_id is not None:
-            self._check_ego(config.ego_id)
+        scenarios = Scenarios(config)
+        first = scenarios.first
+        if config.ego_id is not None and len(scenarios) == 1:
+            scenarios.draw(np.random.default_rng(0), ego=config.ego_id)       # checks the ego (ConfigError)
+        self.config, self.scenarios, self._options = config, scenarios, options
+        self.recording = first.recording
+        self.metadata = {**type(self).metadata, "render_fps": first.recording.meta.frame_rate / first.step}
         self.action_space = action_type(config.action_type, config.speed_goals, config.goal_space).space()
         self.observation_space = observation_type(config.observation_type, config.neighbours,
                                                   config.observation_range).space()
         self.episode: SimCARSParallelEnv | None = None
+        self.scenario: Scenario | None = None
         self.ego_id: int | None = None
         self._agent: str | None = None
-
-    def _frames(self, track) -> EpisodeFrames:
-        last_rec = self.recording.frame_range[1]
-        first = track.first_frame
-        return EpisodeFrames(first, min(last_rec, first + self._length), self._step)
-
-    def _can_be_ego(self, track) -> bool:
-        if not is_vehicle(track) or track.last_frame - track.first_frame < 2:
-            return False
-        frames = self._frames(track)
-        return frames.steps >= 1 and frames.first < track.last_frame
-
-    def _check_ego(self, ego_id) -> int:
-        if isinstance(ego_id, bool) or not isinstance(ego_id, (int, np.integer)):
-            raise ConfigError(f"ego_id must be a track id, got {ego_id!r}")
-        if int(ego_id) not in self.eligible:
-            reason = "has no such track" if int(ego_id) not in self.recording.tracks else \
-                "cannot be an ego (not a vehicle, or its log is too short for one decision step)"
-            raise ConfigError(f"ego_id {ego_id}: recording {self.recording.meta.recording_id} {reason}")
-        return int(ego_id)
 
     # ------------------------------------------------------------------------------------------------ API
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start an episode of the ego vehicle (``options={"ego_id": id}``, the configured ``ego_id``, or one drawn
-        with the seed) from its first recorded frame: (observation, info)."""
+        """Start an episode (``scenarios`` module docstring): the seed draws the recording or scene, the ego and
+        the start frame; ``options`` ``recording``, ``ego`` (or ``ego_id``) and ``start_frame`` fix them.
+        (observation, info)."""
         super().reset(seed=seed)
         options = dict(options or {})
-        unknown = sorted(set(options) - {"ego_id"})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
-            raise ConfigError(f"unknown reset option(s) {unknown}; the only reset option is 'ego_id'")
-        if options.get("ego_id") is not None:
-            ego = self._check_ego(options["ego_id"])
-        elif self.config.ego_id is not None:
-            ego = self.config.ego_id
-        else:
-            ego = int(self.eligible[int(self.np_random.integers(len(self.eligible)))])
-        self.ego_id = ego
-        frames = self._frames(self.recording.tracks[ego])
+            raise ConfigError(f"unknown reset option(s) {unknown}; reset options are {list(RESET_OPTIONS)}")
+        if options.get("ego") is not None and options.get("ego_id") is not None:
+            raise ConfigError("give reset option 'ego' or 'ego_id' (the same), not both")
+        ego = options.get("ego", options.get("ego_id"))
+        scenario, ego, frames = self.scenarios.draw(self.np_random, options.get("recording"), ego,
+                                                    options.get("start_frame"))
+        self.scenario, self.recording, self.ego_id = scenario, scenario.recording, ego
         renderer = self.episode._renderer if self.episode is not None else None
         self.episode = SimCARSParallelEnv._from_parts(self.config, self.recording, frames, (ego,), self.render_mode)
-        self.episode._renderer = renderer
+        self.episode._renderer = renderer if renderer is not None and renderer.road_map is self.recording.road_map \
+            else None
         self._agent = self.episode.possible_agents[0]
         observations, infos = self.episode.reset(seed=seed)
         return observations[self._agent], infos[self._agent]

@@ -36,7 +36,8 @@ start within the next ``REBASE_STEPS`` + 1 decisions, plus every simulated body;
 bodies on the road (≈ 55 on the built-in highD recording), not every body of the window (≈ 100 in 20 s).
 
 Reset ``options`` are accepted and ignored (the episode is fixed at construction; PettingZoo's API test passes
-arbitrary options). As in highway-env, ``parallel_env(config={...})`` may hold the options and
+arbitrary options). ``fixed_agents=True`` keeps every possible agent in ``agents`` for the whole episode
+(``fixed_agents``). As in highway-env, ``parallel_env(config={...})`` may hold the options and
 ``env.configure({...})`` changes them (the environment is rebuilt; call ``reset()`` next). Environments pickle and
 deep-copy.
 """
@@ -59,6 +60,7 @@ from .background import make_background
 from .env_config import EnvConfig, make_config, merge_options
 from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
 from .episode_metrics import episode_summary, new_accumulators, start_agents
+from .fixed_agents import every_agent
 from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
 from .rewards import ProfileTable, interval_rewards
@@ -232,6 +234,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
             "torque": np.full(count, np.nan),
             "steer": np.full(count, np.nan),
             "lt_base": np.zeros(count, dtype=np.int64),
+            "terminated": np.zeros(count, dtype=bool),
             **new_accumulators(count),
         }
         entering = np.nonzero(self._entry == self.frames.first)[0]
@@ -243,6 +246,10 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
                  for a in entering}
         if self.render_mode == "human":
             self.render()
+        if self.config.fixed_agents:
+            self.agents = list(self.possible_agents)
+            return every_agent(self.possible_agents, set(observations), self._zero_observation(), False, (),
+                               observations, None, infos)
         return observations, infos
 
     def step(self, actions: dict[str, Any]):
@@ -253,7 +260,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
             raise ConfigError("call reset() before step()")
         arrays = self._arrays
         rows = self._live_rows()
-        if len(rows) == 0:
+        if len(rows) == 0 and not (self.config.fixed_agents and (arrays["status"] == PENDING).any()):
             raise ConfigError("the episode has ended (every agent is terminated or truncated): call reset() to start "
                               "a new one before step()")
         frame = self.world.frame
@@ -282,6 +289,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
                             captured, ends, facts)
         for a, end in ends.items():
             arrays["status"][a] = DONE
+            arrays["terminated"][a] = end in TERMINAL_ENDS
             if end in REMOVED_ENDS:
                 world.remove(int(self.agent_ids[a]))
         entering = np.nonzero((arrays["status"] == PENDING) & (self._entry == following))[0]
@@ -304,6 +312,12 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self.agents = [names[a] for a in live.tolist()]
         if self.render_mode == "human":
             self.render()
+        if self.config.fixed_agents:
+            over = not (arrays["status"] != DONE).any()
+            self.agents = [] if over else list(names)
+            terminated = [names[a] for a in np.flatnonzero(arrays["terminated"]).tolist()]
+            return every_agent(names, set(rewards_out), self._zero_observation(), over, terminated, observations,
+                               rewards_out, infos)
         return observations, rewards_out, terminations, truncations, infos
 
     # ------------------------------------------------------------------------------------------------ parts
@@ -398,6 +412,10 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         if not self._arrays:
             raise ConfigError("call reset() before state()")
         return self._global.state(self.world, self._active, self._agent_master[self._live_rows()])
+
+    def _zero_observation(self) -> np.ndarray:
+        space = self._observation.space()
+        return np.zeros(space.shape, dtype=space.dtype)
 
     def episode_summary(self) -> dict[str, float | int | None]:
         """Collision, at-fault and off-road rates, mean progress (m) and ADE / FDE (m) against the log of the

@@ -1,5 +1,5 @@
 """The ``simcars`` command line: generate synthetic recordings, extract convoy scenes, analyse them, evaluate,
-render videos.
+render videos, write offline RL datasets.
 
 Every command reports bad input as one ``simcars: error: ...`` line naming the file, column or option, and
 exits with status 2; nothing already written is lost (outputs are written atomically, existing files are replaced
@@ -20,7 +20,7 @@ import threading
 
 from simcars.replay import SimCARSError
 
-from . import analyse, bench, benchmark, evaluate, generate, render, scenes
+from . import analyse, bench, benchmark, dataset, evaluate, generate, render, scenes
 
 #: Exit status after Ctrl-C or SIGTERM (128 + SIGINT, as a shell reports it).
 INTERRUPTED = 130
@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="simcars", description="SimCARS: causal analysis of recorded traffic.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in (generate, scenes, bench, benchmark, analyse, evaluate, render):
+    for command in (generate, scenes, bench, benchmark, analyse, evaluate, render, dataset):
         command.add_parser(commands)
     return parser
 

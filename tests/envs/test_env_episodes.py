@@ -90,7 +90,7 @@ def test_replayed_agents_follow_their_log_and_leave_with_it():
 def test_the_gym_ego_reports_the_same_facts():
     env = envs.SimCARSEnv(recording=road(cruising(1, 60.0, 10.0), cruising(2, 0.0, 30.0)), ego_id=2,
                           background="replay", duration=7.0)
-    env.reset(seed=0)
+    env.reset(seed=0, options={"start_frame": 1})
     fast = env.episode._actions.encode(len(env.config.speed_goals) - 1, 1)
     terminated = truncated = False
     while not (terminated or truncated):
