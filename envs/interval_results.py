@@ -117,6 +117,14 @@ class IntervalResults:
                 ends.setdefault(a, "episode_end")
         return ends
 
+    def _follow_recorded_lanes(self, rows: np.ndarray) -> None:
+        """Replayed agents ``rows``: the goal lane (the lane the observation's lane features are measured from)
+        becomes the lane the vehicle is in wherever exactly one lane contains its centre, so it follows the
+        recorded lane changes (on a marking the previous goal is kept)."""
+        containing = self.world.state.lanes[0, self._columns[rows]]
+        single = containing.sum(axis=1) == 1
+        self._arrays["lane_goal"][rows[single]] = np.argmax(containing[single], axis=1)
+
     def _observe(self, rows: np.ndarray, captured: dict | None = None) -> dict[str, np.ndarray]:
         if len(rows) == 0:
             return {}

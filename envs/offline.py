@@ -7,7 +7,7 @@ episode, from its entry (the first decision frame at or after its first recorded
 end, or the window's last decision frame). Its step t, at decision frame b, holds
 
     observation       the environment's observation at b ((size,) float32 in [-1, 1], ``observations``; its lane
-                      features are relative to the replay environment's goal lane, a replayed vehicle's lane at entry)
+                      features are relative to the lane the replayed vehicle is in)
     action            the vehicle's extracted action (``world.extract_actions`` with the ``extraction`` option) in
                       force over the interval — the latest one starting before b + k, the first one if none does —
                       as the environment's goal action (``actions``): the speed goal nearest its speed goal (m/s) and

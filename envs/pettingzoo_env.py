@@ -296,6 +296,8 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._enter(entering)
         live = self._live_rows()
         self._background.at_decision(world, following, self._columns[live])
+        if not self.controlled:
+            self._follow_recorded_lanes(rows)
         observations = self._observe(np.concatenate([rows, entering]), captured)
         names = self.possible_agents
         acted = [names[a] for a in rows.tolist()]

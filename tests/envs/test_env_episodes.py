@@ -87,6 +87,25 @@ def test_replayed_agents_follow_their_log_and_leave_with_it():
     assert info["summary"]["progress_m"] == pytest.approx(20.0 * 99 * 0.04, rel=0.05)
 
 
+def test_a_replayed_vehicle_measures_its_lane_features_from_the_lane_it_is_in():
+    """Vehicle 7 changes from the middle lane to the right one (−3.75 m) over frames 60..110."""
+    frames = 200
+    lateral = LANE_7 - 3.75 * np.clip((np.arange(frames) - 60) / 50.0, 0.0, 1.0)
+    changing = cruising(7, 0.0, 20.0, frames)
+    changing = Track(id=7, frames=changing.frames, position=np.column_stack([changing.position[:, 0], lateral]),
+                     heading=np.zeros(frames), velocity=changing.velocity, acceleration=changing.acceleration,
+                     length=4.5, width=1.9, vehicle_class="car", driving_direction=2, lane_ids=np.full(frames, 7))
+    env = envs.parallel_env(recording=road(changing), agents=[7], agent_mode="replay", duration=7.0)
+    env.reset()
+    offset = env.observation_names.index("ego.lane_offset")
+    offsets = []
+    while env.agents:
+        observations, *_ = env.step({agent: env.keep_action(agent) for agent in env.agents})
+        offsets.extend(float(o[offset]) for o in observations.values())
+    assert abs(offsets[0]) < 0.05 and abs(offsets[-1]) < 0.05        # centred in its lane before and after
+    assert min(offsets) < -0.2                                         # drifting right before it crosses
+
+
 def test_the_gym_ego_reports_the_same_facts():
     env = envs.SimCARSEnv(recording=road(cruising(1, 60.0, 10.0), cruising(2, 0.0, 30.0)), ego_id=2,
                           background="replay", duration=7.0)
