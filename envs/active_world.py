@@ -1,5 +1,8 @@
-"""The active World of the PettingZoo environment (``pettingzoo_env`` module docstring): which bodies of the episode
-window's World the stepping World holds, rebuilt every ``REBASE_STEPS`` decisions.
+"""The active World of the PettingZoo environment (``env.world``): the World that steps holds the window's bodies
+that exist at the current frame or start within the next ``REBASE_STEPS`` + 1 decisions, plus every simulated
+body; it is rebuilt every ``REBASE_STEPS`` decisions (``World.subset`` of the window's World, state carried over),
+so a step costs the bodies on the road (≈ 55 on the built-in highD recording), not every body of the window
+(≈ 100 in 20 s).
 
 ``ActiveWorld`` is a base class of ``SimCARSParallelEnv``.
 """

@@ -24,6 +24,18 @@ goals of the paper's grid within 5 m/s of the current speed, one goal time (+2.5
 "full" gives the paper's grid. In the planner's rollouts the other bodies keep their current actions (agents
 with continuous actions their "keep speed and lane" goal) and recorded bodies follow their logs, as in the paper.
 
+``idm``      — every background vehicle is simulated from its first simulable frame on a lane (as ``track``),
+               driven by IDM car following and MOBIL lane changes (``idm``, parameters ``IdmParams``): before every
+               frame each one's speed goal becomes v_g = max(u + a·1 s, 0) due now, with a its IDM acceleration, so
+               that the controller's speed horizon is its 1 s floor and it demands exactly a (the environment force
+               fed forward; within the torque clamp, ≈ ±11 m/s²; near standstill the braking is what stops the car
+               in 1 s) — the World's controller and dynamics drive the car, and its steering keeps the lane goal;
+               at decision steps MOBIL may give it a neighbour lane as its lane goal (``World.do_many``): changes
+               to the left at odd decision steps, to the right at even ones, so that two vehicles never start
+               merging into one lane from both sides at once (a vehicle counts in its goal lane from the start),
+               and a change whose goal lane became unsafe turns back (``idm``).
+               One neighbour search (compiled) and a few array operations over all of them per frame.
+
 Simulated background vehicles that leave the road (centre on no lane at a decision step) are removed.
 """
 
@@ -36,10 +48,12 @@ import numpy as np
 from simcars.replay import ConfigError, SceneError
 
 from .env_data import is_vehicle
+from .idm import IdmParams, Traffic, lane_changes, unsafe_changes
 from .world import (
     INT,
     REAL,
     SPEED_GOALS,
+    SPEED_HORIZON_MIN,
     Action,
     BodyMode,
     Candidates,
@@ -51,9 +65,10 @@ from .world import (
     rewards,
 )
 
-__all__ = ["Background", "ReactiveBackground", "TrackBackground", "make_background"]
+__all__ = ["Background", "IdmBackground", "ReactiveBackground", "TrackBackground", "make_background"]
 
-_MODE, _START, _PRESENT = INT["mode"], INT["sim_start"], INT["present"]
+_MODE, _START, _PRESENT, _LG = INT["mode"], INT["sim_start"], INT["present"], INT["lane_goal"]
+_VG, _FVG = REAL["speed_goal"], REAL["speed_goal_frame"]
 _PX, _PY, _VX, _VY, _COS, _SIN = (REAL[k] for k in ("px", "py", "vx", "vy", "cos_h", "sin_h"))
 #: Speed window (m/s) of the 'nearby' candidates around the current speed, and their goal-time offset (s).
 NEARBY_SPEED = 5.0
@@ -305,6 +320,99 @@ class ReactiveBackground(Background):
                           np.full(count, float(frame)))
 
 
+class IdmBackground(Background):
+    """The ``idm`` background (module docstring)."""
+
+    name = "idm"
+
+    def __init__(self, world, columns, params: IdmParams | None = None) -> None:
+        super().__init__(world, columns)
+        self.params = params or IdmParams()
+        tracks = world.recording.tracks
+        self.vehicle_ids = np.array([i for i in self.ids if is_vehicle(tracks[int(i)])
+                                     and tracks[int(i)].last_frame - tracks[int(i)].first_frame >= 2], dtype=np.int64)
+        if self.params.desired_speed is None:
+            recorded = [float(tracks[int(i)].speed().max()) for i in self.vehicle_ids]
+            self.desired = np.maximum(np.array(recorded, dtype=np.float64), self.params.min_desired_speed)
+        else:
+            self.desired = np.full(len(self.vehicle_ids), float(self.params.desired_speed))
+        rate = world.recording.meta.frame_rate
+        self.cooldown = int(round(self.params.cooldown * rate))
+        self.changed = np.full(len(self.vehicle_ids), np.iinfo(np.int64).min // 2, dtype=np.int64)
+        self.rows, self.vehicle_columns = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        self.lives = np.zeros((0, 2), dtype=np.int64)
+        self.decisions = 0
+
+    def rebase(self, world, joined) -> None:
+        super().rebase(world, joined)
+        column = world._column
+        self.rows = np.array([r for r, i in enumerate(self.vehicle_ids) if int(i) in column], dtype=np.int64)
+        self.vehicle_columns = np.array([column[int(i)] for i in self.vehicle_ids[self.rows]], dtype=np.int64)
+        self.lives = world._lives()[self.vehicle_columns]
+
+    def before_step(self, world, frame: int) -> None:
+        columns = self.vehicle_columns
+        if len(columns) == 0:
+            return
+        self._start(world, frame)
+        it = world.state.ints[:, 0]
+        driven = (it[_MODE, columns] == BodyMode.CONTROLLED) & (it[_START, columns] < frame) \
+            & (it[_PRESENT, columns] == 1)
+        if not driven.any():
+            return
+        traffic = Traffic.of(world, columns, self.desired[self.rows], self.params.min_desired_speed)
+        chosen = columns[driven]
+        accel = traffic.accelerations(chosen, self.params)
+        real = world.state.real
+        real[_VG, 0, chosen] = np.maximum(traffic.speed[chosen] + accel * SPEED_HORIZON_MIN, 0.0)
+        real[_FVG, 0, chosen] = frame
+
+    def _start(self, world, frame: int) -> None:
+        """Simulate from ``frame`` the vehicles still following their log that can start there (inside their
+        recorded life and the World's data, centre on a lane), with their current lane as the lane goal."""
+        columns = self.vehicle_columns
+        it = world.state.ints[:, 0]
+        first, last = self.lives.T
+        ready = ((it[_MODE, columns] == BodyMode.RECORDED) & (it[_PRESENT, columns] == 1) & (first < frame)
+                 & (frame < last))
+        if not ready.any() or frame > world.recorded.last_frame:
+            return
+        lanes = world.state.lanes[0, columns[ready]]
+        starting = columns[ready][lanes.any(axis=1)]
+        lanes = lanes[lanes.any(axis=1)]
+        if len(starting) == 0:
+            return
+        real = world.state.real[:, 0]
+        speed = np.maximum(real[_VX, starting] * real[_COS, starting] + real[_VY, starting] * real[_SIN, starting], 0.0)
+        lane = world.lane_index.ids[lanes.argmax(axis=1)]
+        world.do_many(world.body_ids[starting].tolist(), Action(speed, np.full(len(starting), float(frame)), lane,
+                                                                np.full(len(starting), float(frame))), frame)
+
+    def at_decision(self, world, frame: int, agent_columns: np.ndarray) -> None:
+        self.remove_off_road(world)
+        columns = self.vehicle_columns
+        if len(columns) == 0:
+            return
+        it = world.state.ints[:, 0]
+        traffic = Traffic.of(world, columns, self.desired[self.rows], self.params.min_desired_speed)
+        own = traffic.lane[columns]
+        driven = ((it[_MODE, columns] == BodyMode.CONTROLLED) & (it[_START, columns] < frame)
+                  & traffic.present[columns] & (own >= 0))
+        eligible = driven & (it[_LG, columns] == own) & (frame - self.changed[self.rows] >= self.cooldown)
+        changing = driven & (it[_LG, columns] >= 0) & (it[_LG, columns] != own)
+        back = columns[changing][unsafe_changes(traffic, columns[changing], self.params)]
+        self.decisions += 1
+        side = world.lane_index.left if self.decisions % 2 else world.lane_index.right
+        target = lane_changes(traffic, columns[eligible], (side[own[eligible]],), self.params)
+        self.changed[self.rows[eligible][target >= 0]] = frame
+        movers = np.concatenate([back, columns[eligible][target >= 0]])
+        if len(movers):
+            lanes = np.concatenate([traffic.lane[back], target[target >= 0]])
+            frames = np.full(len(movers), float(frame))
+            world.do_many(world.body_ids[movers].tolist(), Action(world.state.real[_VG, 0, movers].copy(), frames,
+                                                                  world.lane_index.ids[lanes], frames), frame)
+
+
 def make_background(name: str, world, columns, frames, config) -> Background:
     """The background mode ``name`` for the bodies ``columns`` of ``world``."""
     if name == "replay":
@@ -314,4 +422,6 @@ def make_background(name: str, world, columns, frames, config) -> Background:
     if name == "reactive":
         return ReactiveBackground(world, columns, config.reactive_profile, config.reactive_radius,
                                   config.reactive_context, config.reactive_horizon, config.reactive_candidates)
-    raise ConfigError(f"unknown background mode {name!r}; modes are ['replay', 'track', 'reactive']")
+    if name == "idm":
+        return IdmBackground(world, columns, config.idm)
+    raise ConfigError(f"unknown background mode {name!r}; modes are ['replay', 'track', 'reactive', 'idm']")

@@ -18,16 +18,16 @@ import numpy as np
 
 from simcars.replay import DATASETS, ConfigError, Recording
 
+from .observations import OBSERVATION_TYPES
 from .rewards import DEFAULT_REWARD_PROFILE, coerce_profile
 from .world import SPEED_GOALS, RewardProfile, WorldConfig
 
 __all__ = ["EnvConfig", "OPTION_DOCS", "default_config", "make_config", "merge_options"]
 
 ACTION_TYPES = ("goal", "continuous")
-OBSERVATION_TYPES = ("kinematics",)
 GOAL_SPACES = ("discrete", "multidiscrete")
 AGENT_MODES = ("controlled", "replay")
-BACKGROUNDS = ("replay", "track", "reactive")
+BACKGROUNDS = ("replay", "track", "reactive", "idm")
 REACTIVE_CANDIDATES = ("nearby", "full")
 
 # ---------------------------------------------------------------------------------------------- checks
@@ -118,6 +118,21 @@ def _size(key: str, value):
     return (width, height)
 
 
+def _pair(key: str, value, check: Callable, what: str):
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+        raise ConfigError(f"option {key!r} must be a pair {what}, got {value!r}")
+    first, second = (check(key, v) for v in value)
+    return (first, second)
+
+
+def _cells(key: str, value) -> tuple[int, int]:
+    return _pair(key, value, lambda k, v: _integer(k, v, minimum=1), "(along, across) of cell counts")
+
+
+def _steps(key: str, value) -> tuple[float, float]:
+    return _pair(key, value, _positive, "(along, across) of cell sizes in m")
+
+
 def _world_config(key: str, value):
     if value is None or isinstance(value, WorldConfig):
         return value
@@ -138,6 +153,20 @@ def _extraction(key: str, value):
             raise ConfigError(f"option {key!r}: unknown field(s) {unknown}; fields are {sorted(known)}")
         return ExtractionParams(**value)
     raise ConfigError(f"option {key!r} must be ExtractionParams or a dict of its fields, got {value!r}")
+
+
+def _idm(key: str, value):
+    from .idm import IdmParams
+
+    if value is None or isinstance(value, IdmParams):
+        return value
+    if isinstance(value, Mapping):
+        known = {f.name for f in fields(IdmParams)}
+        unknown = sorted(set(value) - known)
+        if unknown:
+            raise ConfigError(f"option {key!r}: unknown field(s) {unknown}; fields are {sorted(known)}")
+        return IdmParams(**value)
+    raise ConfigError(f"option {key!r} must be IdmParams or a dict of its fields, got {value!r}")
 
 
 def _profile(key: str, value) -> RewardProfile:
@@ -234,7 +263,7 @@ class EnvConfig:
     background: str = option("replay", _one_of(BACKGROUNDS),
                              "non-agent vehicles: 'replay' (log), 'track' (simulated, tracking the log's extracted "
                              "actions), 'reactive' (the paper's planner re-planning near the agents every decision "
-                             "step)")
+                             "step), 'idm' (simulated, IDM car following and MOBIL lane changes)")
     decision_interval: float = option(0.2, _positive, "time between decisions (s); a whole number of frames (0.2 s "
                                                       "= 5 frames at 25 Hz)")
     action_type: str = option("goal", _one_of(ACTION_TYPES),
@@ -247,11 +276,20 @@ class EnvConfig:
     goal_space: str = option("discrete", _one_of(GOAL_SPACES), "goal action space: 'discrete' (index = speed index "
                                                                "* 3 + lane change) or 'multidiscrete'")
     observation_type: str = option("kinematics", _one_of(OBSERVATION_TYPES),
-                                   "'kinematics': ego block + K nearest neighbours, ego-centred, normalised (see "
-                                   "observations)")
+                                   "'kinematics' (ego block + K nearest neighbours, ego-centred, normalised), "
+                                   "'occupancy_grid' (ego-aligned grid of presence, relative velocity, on-road), "
+                                   "'time_to_collision' (speed hypotheses x lanes x time bins) or 'rgb' (top-down "
+                                   "image of the ego's surroundings); shapes and units in observations")
     neighbours: int = option(6, lambda key, value: _integer(key, value, minimum=0),
                              "K, the number of neighbours observed")
-    observation_range: float = option(100.0, _positive, "neighbours farther than this (m) are not observed")
+    observation_range: float = option(100.0, _positive, "neighbours farther than this (m) are not observed "
+                                                        "(kinematics, time_to_collision)")
+    grid_cells: tuple[int, int] = option((21, 9), _cells, "occupancy_grid: cells (along, across) the ego heading, "
+                                                          "the grid centred on the ego")
+    grid_step: tuple[float, float] = option((5.0, 2.0), _steps, "occupancy_grid: cell size (along, across) the "
+                                                                "ego heading (m)")
+    image_size: tuple[int, int] = option((84, 84), _size, "rgb: (width, height) of the observed image (pixels)")
+    image_scale: float = option(1.5, _positive, "rgb: pixels per metre of the observed image")
     reward_profile: RewardProfile = option(DEFAULT_REWARD_PROFILE, _profile,
                                            "reward weights of every agent: a RewardProfile, {metric: weight, "
                                            "'bias': b} or 5 weights")
@@ -275,6 +313,8 @@ class EnvConfig:
     reactive_candidates: str = option("nearby", _one_of(REACTIVE_CANDIDATES),
                                       "'reactive': 'nearby' (speed goals within 5 m/s of the current speed, goal "
                                       "time +2.5 s, every lane option) or 'full' (the paper's grid of candidates)")
+    idm: Any = option(None, _idm, "IdmParams of the 'idm' background (or a dict; accelerations m/s², headway s, gaps "
+                                  "m, speeds m/s, cooldown s); None: the defaults (envs.idm)")
     render_size: tuple[int, int] = option((800, 400), _size, "(width, height) of rendered frames (pixels)")
     render_scale: float | None = option(None, lambda key, value: _number(key, value, minimum=0.0, strict=True,
                                                                          allow_none=True),

@@ -62,18 +62,23 @@ def logged_positions(recording: Recording, track_ids: np.ndarray, frame: int) ->
 
 
 def collision_partners(world: World, columns: np.ndarray) -> list[list[int]]:
-    """Per column of world 0, the sorted track ids of the present bodies whose boxes overlap its box now."""
+    """Per column of world 0, the sorted track ids of the present bodies whose boxes overlap its box now: the pairs
+    within contact reach (sum of the half diagonals) are tested at once."""
     s, g = world.state, world.geometry
-    present = np.flatnonzero(s.present[0] == 1)
-    partners = []
-    for c in columns.tolist():
-        others = present[present != c]
-        px, py, cos_h, sin_h, half_length, half_width = (np.full(len(others), v) for v in (
-            s.px[0, c], s.py[0, c], s.cos_h[0, c], s.sin_h[0, c], g.half_length[c], g.half_width[c]))
-        hit = boxes_overlap(px, py, cos_h, sin_h, half_length, half_width, s.px[0, others], s.py[0, others],
-                            s.cos_h[0, others], s.sin_h[0, others], g.half_length[others], g.half_width[others])
-        partners.append(sorted(int(i) for i in world.body_ids[others[hit]]))
-    return partners
+    px, py, cos_h, sin_h = s.px[0], s.py[0], s.cos_h[0], s.sin_h[0]
+    present = s.present[0] == 1
+    dx, dy = px[None, :] - px[columns, None], py[None, :] - py[columns, None]                  # (K, N)
+    reach = g.half_diagonal[columns, None] + g.half_diagonal[None, :]
+    near = (dx * dx + dy * dy <= reach * reach) & present[None, :] & present[columns, None]
+    near[np.arange(len(columns)), columns] = False
+    k, j = np.nonzero(near)
+    i = columns[k]
+    hit = boxes_overlap(px[i], py[i], cos_h[i], sin_h[i], g.half_length[i], g.half_width[i], px[j], py[j],
+                        cos_h[j], sin_h[j], g.half_length[j], g.half_width[j]) if len(k) else np.zeros(0, bool)
+    partners: list[list[int]] = [[] for _ in range(len(columns))]
+    for row, body in zip(k[hit].tolist(), world.body_ids[j[hit]].tolist()):
+        partners[row].append(int(body))
+    return [sorted(ids) for ids in partners]
 
 
 def record_step(arrays: dict[str, np.ndarray], rows: np.ndarray, positions: np.ndarray, logged: np.ndarray,

@@ -73,8 +73,7 @@ class SimCARSEnv(gym.Env):
         self.recording = first.recording
         self.metadata = {**type(self).metadata, "render_fps": first.recording.meta.frame_rate / first.step}
         self.action_space = action_type(config.action_type, config.speed_goals, config.goal_space).space()
-        self.observation_space = observation_type(config.observation_type, config.neighbours,
-                                                  config.observation_range).space()
+        self.observation_space = observation_type(config).space()
         self.episode: SimCARSParallelEnv | None = None
         self.scenario: Scenario | None = None
         self.ego_id: int | None = None

@@ -1,7 +1,7 @@
 """What the agents get after a decision interval of the PettingZoo environment (``pettingzoo_env`` module
 docstring): the interval's outcome (with the values captured at the last recorded frame of replayed agents whose
-log ends inside the interval), the step's facts (``episode_metrics``), why agents leave, their observations and
-their infos.
+log ends inside the interval), the step's facts (``episode_metrics``; the route facts: ``routes``), why agents
+leave, their observations and their infos.
 
 ``IntervalResults`` is a base class of ``SimCARSParallelEnv``.
 """
@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from .env_config import EnvConfig
     from .env_data import EpisodeFrames
     from .observations import KinematicsObservation
+    from .routes import AgentRoutes
 
 __all__ = ["IntervalResults"]
 
@@ -40,6 +41,7 @@ class IntervalResults:
     _log_end: np.ndarray
     _observation: KinematicsObservation
     _arrays: dict[str, np.ndarray]
+    _routes: AgentRoutes
 
     def _capture_rows(self, rows: np.ndarray, frame: int, following: int):
         """Replayed agents whose log ends strictly inside (frame, following): frame → rows (None if none)."""
@@ -80,8 +82,8 @@ class IntervalResults:
 
     def _facts(self, rows: np.ndarray, outcome: Outcome, frame: int) -> dict[str, np.ndarray]:
         """The per-step facts of agents ``rows`` at decision ``frame`` (``episode_metrics``), recorded into their
-        accumulators: (K,) ``crashed``, ``at_fault``, ``off_road``, ``map_exit`` (left the map along a road) and
-        ``log_divergence_m``."""
+        accumulators: (K,) ``crashed``, ``at_fault``, ``off_road``, ``map_exit`` (left the map along a road),
+        ``log_divergence_m``, and ``route_progress_m`` and ``on_route`` (``routes``)."""
         columns = self._columns[rows]
         s = self.world.state
         present = s.present[0, columns] == 1
@@ -100,7 +102,7 @@ class IntervalResults:
         divergence[present] = record_step(self._arrays, rows[present], positions[present], logged, crashed[present],
                                           at_fault[present], off_road[present])
         return {"crashed": crashed, "at_fault": at_fault, "off_road": off_road, "map_exit": map_exit,
-                "log_divergence_m": divergence}
+                "log_divergence_m": divergence, **self._routes.facts(rows, positions, present, lanes)}
 
     def _ends(self, rows: np.ndarray, facts: dict[str, np.ndarray], frame: int) -> dict[int, str]:
         """Why agents ``rows`` leave at decision ``frame`` (row → reason), for those that do."""
@@ -153,7 +155,9 @@ class IntervalResults:
                            "crashed": bool(facts["crashed"][k]), "at_fault": bool(facts["at_fault"][k]),
                            "collided_with": partners[k], "off_road": bool(facts["off_road"][k]),
                            "progress_m": float(self._arrays["progress_m"][a]),
-                           "log_divergence_m": metre_or_none(facts["log_divergence_m"][k])}
+                           "log_divergence_m": metre_or_none(facts["log_divergence_m"][k]), **self._routes.info(a),
+                           "route_progress_m": float(facts["route_progress_m"][k]),
+                           "on_route": bool(facts["on_route"][k])}
         for a, end in ends.items():
             infos[self.possible_agents[a]]["end"] = end
             infos[self.possible_agents[a]]["summary"] = agent_summary(self._arrays, a)

@@ -1,5 +1,8 @@
-"""Observation types of the environments, chosen by name (``observation_type``), and the global state for
-centralised critics. Everything is computed for all agents at once from the World's (N,) body arrays.
+"""Observation types of the environments, chosen by name (option ``observation_type``), and the global state for
+centralised critics. Everything is computed for all agents at once from the World's (N,) body arrays; every type
+has a fixed shape (``space()``) and ``names``: the entries of ``kinematics``, the channels (first axis) of
+``occupancy_grid``, the speed hypotheses (first axis) of ``time_to_collision``, the colour channels (last axis) of
+``rgb``. ``occupancy_grid`` and ``time_to_collision`` are described in ``observation_grids``.
 
 ``kinematics`` — a flat float32 vector in [-1, 1] (``Box``), ego-centred and normalised:
 
@@ -15,6 +18,14 @@ Values beyond the scales are clipped to ±1. The ego frame: origin at the ego ce
 lane is the agent's goal lane under the ``goal`` action, else the first lane containing its centre (no lane: offset
 0, relative heading to the ego heading). ``names`` lists the entries.
 
+``rgb`` — (H, W, 3) uint8 (``Box`` 0..255), H × W = ``image_size`` (width, height) px, default 84 × 84: the
+renderer's top-down view (``render``, drawn with numpy: no display, no pygame, no labels, the same pixels on every
+machine) centred on the ego at ``image_scale`` px/m (default 1.5: 56 m × 56 m), in the recording's axes (x right,
+y up; not turned with the ego). The ego is green, the other simulated vehicles (controlled agents, simulated
+background) orange, recorded ones (replayed agents included) grey, lanes and markings as rendered; the renderer's
+scale bar sits at the bottom left of every image. It costs one draw per agent and step, ≈ 6–8 ms on the built-in
+highD recording (the renderer draws each of the World's bodies), against < 0.01 ms per agent for the other types.
+
 Global state (``state()``): per body of the episode's window (agents and background, in id order) presence,
 is-live-agent, x and y (m) relative to the map centre / half the map extent, velocity /40 m/s, cos and sin of the
 heading, length/20 m, width/5 m: (N·10,) float32 in [-1, 1].
@@ -22,16 +33,22 @@ heading, length/20 m, width/5 m: (N·10,) float32 in [-1, 1].
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from gymnasium import spaces
 
 from simcars.replay import ConfigError
 
 from .actions import lane_tables
-from .world import INT, REAL, nearest_neighbours
+from .observation_grids import OccupancyGridObservation, TimeToCollisionObservation, ego_lanes
+from .render import ROLE_COLOURS, Renderer
+from .world import INT, REAL, BodyMode, nearest_neighbours
 
-__all__ = ["EGO_FEATURES", "KinematicsObservation", "NEIGHBOUR_FEATURES", "STATE_FEATURES", "GlobalState",
-           "observation_type"]
+__all__ = ["EGO_FEATURES", "EGO_COLOUR", "GlobalState", "ImageObservation", "KinematicsObservation",
+           "NEIGHBOUR_FEATURES", "OBSERVATION_TYPES", "STATE_FEATURES", "observation_type"]
+
+OBSERVATION_TYPES = ("kinematics", "occupancy_grid", "time_to_collision", "rgb")
 
 EGO_FEATURES = ("speed", "lateral_speed", "yaw_rate", "lane_offset", "lane_cos", "lane_sin", "left_lane",
                 "right_lane", "length", "width")
@@ -46,8 +63,12 @@ RELATIVE_SPEED_SCALE = 20.0  # m/s
 LENGTH_SCALE = 20.0          # m
 WIDTH_SCALE = 5.0            # m
 
+#: Renderer roles (``render.ROLE_COLOURS``) of the ``rgb`` image: the ego, simulated and recorded bodies.
+EGO_ROLE, SIMULATED_ROLE, RECORDED_ROLE = 2, 1, 0
+EGO_COLOUR = ROLE_COLOURS[EGO_ROLE]
+
 _PX, _PY, _VX, _VY, _W, _COS, _SIN = (REAL[k] for k in ("px", "py", "vx", "vy", "yaw_rate", "cos_h", "sin_h"))
-_PRESENT_ROW = INT["present"]
+_PRESENT_ROW, _MODE_ROW, _SIM_START_ROW = INT["present"], INT["mode"], INT["sim_start"]
 #: Rows of the World's real state the observations read together: px, py, vx, vy, cos_h, sin_h.
 _KINEMATICS = np.array([_PX, _PY, _VX, _VY, _COS, _SIN])
 #: Divisors of the ego features (``EGO_FEATURES``).
@@ -97,9 +118,7 @@ class KinematicsObservation:
     def _ego(world, columns: np.ndarray, lane_goals: np.ndarray, ego: np.ndarray) -> np.ndarray:
         """(10, A) ego features (``EGO_FEATURES``, scaled) of the bodies ``columns`` with kinematics ``ego``."""
         ex, ey, evx, evy, ec, es = ego
-        lanes = world.state.lanes[0, columns]
-        lane = np.where(lane_goals >= 0, lane_goals, np.where(lanes.any(axis=1), np.argmax(lanes, axis=1), -1)) \
-            if lanes.shape[1] else np.full(len(columns), -1)
+        lane = ego_lanes(world, columns, lane_goals)
         offset, lane_cos, lane_sin = lane_frame(world.lane_index, ex, ey, ec, es, lane)
         if len(world.lane_index):
             left, _, right = (lane_tables(world.lane_index)[1][lane] != lane[:, None]).T   # a neighbour to move to
@@ -188,8 +207,56 @@ class GlobalState:
         return out.reshape(-1).astype(np.float32)
 
 
-def observation_type(name: str, neighbours: int, range_m: float):
-    """The observation type called ``name``."""
+class ImageObservation:
+    """The ``rgb`` observation (module docstring): ``size`` (width, height) px images at ``scale`` px/m."""
+
+    name = "rgb"
+    names = ("red", "green", "blue")
+
+    def __init__(self, size: tuple[int, int] = (84, 84), scale: float = 1.5):
+        self.size = (int(size[0]), int(size[1]))
+        self.scale = float(scale)
+        self._renderer: Renderer | None = None
+
+    def space(self) -> spaces.Box:
+        return spaces.Box(0, 255, shape=(self.size[1], self.size[0], 3), dtype=np.uint8)
+
+    def observe(self, world, columns: np.ndarray, lane_goals: np.ndarray) -> np.ndarray:
+        """(A, H, W, 3) uint8 images centred on the bodies ``columns`` (A,) of world 0 (``lane_goals`` unused)."""
+        out = np.zeros((len(columns), *self.space().shape), dtype=np.uint8)
+        if len(columns) == 0:
+            return out
+        road_map = world.recording.road_map
+        if self._renderer is None or self._renderer.road_map is not road_map:
+            self._renderer = Renderer(road_map, _ImageView((self.size[0], self.size[1]), self.scale),
+                                      use_pygame=False)
+        ints = world.state.ints[:, 0]
+        simulated = (ints[_MODE_ROW] == BodyMode.CONTROLLED) & (ints[_SIM_START_ROW] <= world.frame)
+        roles = np.where(simulated, SIMULATED_ROLE, RECORDED_ROLE)
+        for k, column in enumerate(columns.tolist()):
+            own = roles.copy()
+            own[column] = EGO_ROLE
+            out[k] = self._renderer.draw(world, own, int(world.body_ids[column]))
+        return out
+
+
+@dataclass(frozen=True)
+class _ImageView:
+    """The renderer options of the ``rgb`` images: (width, height) px and px/m."""
+
+    render_size: tuple[int, int]
+    render_scale: float
+
+
+def observation_type(config):
+    """The observation type of ``config`` (an ``EnvConfig``): its ``observation_type`` with its options."""
+    name = config.observation_type
     if name == "kinematics":
-        return KinematicsObservation(neighbours, range_m)
-    raise ConfigError(f"unknown observation type {name!r}; types are ['kinematics']")
+        return KinematicsObservation(config.neighbours, config.observation_range)
+    if name == "occupancy_grid":
+        return OccupancyGridObservation(config.grid_cells, config.grid_step)
+    if name == "time_to_collision":
+        return TimeToCollisionObservation(config.observation_range)
+    if name == "rgb":
+        return ImageObservation(config.image_size, config.image_scale)
+    raise ConfigError(f"unknown observation type {name!r}; types are {list(OBSERVATION_TYPES)}")

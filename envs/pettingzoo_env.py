@@ -30,10 +30,7 @@ mode (``background``). Everything is deterministic (no randomness in stepping).
 ``env.clone()`` → ``EnvSnapshot`` / ``env.restore(snapshot)``: the World state (three arrays) and the episode's
 bookkeeping (a few (A,) arrays), for planning agents (MCTS etc.); a snapshot can be restored many times.
 
-The World that steps is the *active* World (``env.world``): the window's bodies that exist at the current frame or
-start within the next ``REBASE_STEPS`` + 1 decisions, plus every simulated body; it is rebuilt every
-``REBASE_STEPS`` decisions (``World.subset`` of the window's World, state carried over), so a step costs the
-bodies on the road (≈ 55 on the built-in highD recording), not every body of the window (≈ 100 in 20 s).
+The World that steps is the *active* World (``env.world``, ``active_world``): the bodies on the road, not the window's.
 
 Reset ``options`` are accepted and ignored (the episode is fixed at construction; PettingZoo's API test passes
 arbitrary options). ``fixed_agents=True`` keeps every possible agent in ``agents`` for the whole episode
@@ -64,6 +61,7 @@ from .fixed_agents import every_agent
 from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
 from .rewards import ProfileTable, interval_rewards
+from .routes import AgentRoutes
 from .world import INT, REAL, Action, BodyMode, World, WorldConfig, WorldState
 
 __all__ = ["EnvSnapshot", "SimCARSParallelEnv", "parallel_env"]
@@ -182,7 +180,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._entry = np.array([frames.entry(int(f)) for f in lives[:, 0]], dtype=np.int64)
         self._sim_start = np.maximum(self._entry, lives[:, 0] + 1)
         self._actions = action_type(config.action_type, config.speed_goals, config.goal_space)
-        self._observation = observation_type(config.observation_type, config.neighbours, config.observation_range)
+        self._observation = observation_type(config)
         self._global = GlobalState(master)
         self.state_space = self._global.space()
         profiles = config.reward_profiles or {}
@@ -191,6 +189,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._action_spaces = {name: self._actions.space() for name in self.possible_agents}
         background = np.setdiff1d(np.arange(master.num_bodies), self._agent_master)
         self._background = make_background(config.background, master, background, frames, config)
+        self._routes = AgentRoutes(recording.road_map, [recording.tracks[int(i)] for i in ids], master.lane_index.ids)
         self._goal_frames = config.goal_time * recording.meta.frame_rate
         self._renderer = None
         self.agents: list[str] = []
@@ -199,7 +198,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
     # ------------------------------------------------------------------------------------------------ spaces
 
     def observation_space(self, agent: str):
-        """The agent's observation Box (ego + nearest neighbours, normalised, fixed shape)."""
+        """The agent's observation Box of the ``observation_type`` (``observations``; fixed shape)."""
         return self._observation_spaces[agent]
 
     def action_space(self, agent: str):
@@ -242,8 +241,8 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._background.at_decision(self.world, self.world.frame, self._columns[self._live_rows()])
         observations = self._observe(entering)
         self.agents = [self.possible_agents[a] for a in entering]
-        infos = {self.possible_agents[a]: {"track_id": int(self.agent_ids[a]), "frame": self.world.frame}
-                 for a in entering}
+        infos = {self.possible_agents[a]: {"track_id": int(self.agent_ids[a]), "frame": self.world.frame,
+                                           **self._routes.info(a)} for a in entering}
         if self.render_mode == "human":
             self.render()
         if self.config.fixed_agents:
@@ -268,19 +267,8 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
             self._rebase(self.world)          # at the start of a step: the last step's agents keep their columns
         world = self.world
         self._act(rows, actions, frame)
-        overrides = self._overrides(rows) if isinstance(self._actions, ContinuousAction) and self.controlled else None
         following = frame + self.frames.step
-        capture = self._capture_rows(rows, frame, following)
-        captured: dict[int, tuple] = {}
-        for f in range(frame, following):
-            self._background.before_step(world, f)
-            if overrides is None:
-                world.step()
-            else:
-                world.step(overrides[0], overrides[1])
-            if capture is not None:
-                for a in capture.get(f + 1, ()):
-                    captured[int(a)] = self._snapshot_of(int(a))
+        captured = self._advance(rows, frame, following)
         outcome = self._interval_outcome(rows, captured)
         rewards, metrics = interval_rewards(outcome, self._profiles, rows)
         facts = self._facts(rows, outcome, following)
@@ -323,6 +311,25 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         return observations, rewards_out, terminations, truncations, infos
 
     # ------------------------------------------------------------------------------------------------ parts
+
+    def _advance(self, rows: np.ndarray, frame: int, following: int) -> dict[int, tuple]:
+        """Step the World from ``frame`` to the next decision ``following`` (the background moving before each
+        frame, continuous actions applied as direct controls); the values captured at the last recorded frame of
+        replayed agents ``rows`` whose log ends inside the interval (``_capture_rows``)."""
+        world = self.world
+        overrides = self._overrides(rows) if isinstance(self._actions, ContinuousAction) and self.controlled else None
+        capture = self._capture_rows(rows, frame, following)
+        captured: dict[int, tuple] = {}
+        for f in range(frame, following):
+            self._background.before_step(world, f)
+            if overrides is None:
+                world.step()
+            else:
+                world.step(overrides[0], overrides[1])
+            if capture is not None:
+                for a in capture.get(f + 1, ()):
+                    captured[int(a)] = self._snapshot_of(int(a))
+        return captured
 
     def _live_rows(self) -> np.ndarray:
         return np.nonzero(self._arrays["status"] == LIVE)[0]

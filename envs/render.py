@@ -205,6 +205,7 @@ class Renderer:
             view = self._map_view
         canvas = self._canvas(view, static=view is self._map_view)
         length, width, scale = world.params.length, world.params.width, view.scale
+        present &= self._on_screen(view.screen(positions), float(np.max(length, initial=0.0)) * scale)
         for n in np.nonzero(present)[0]:
             corners = box_corners(r[_PX, n], r[_PY, n], r[_COS, n], r[_SIN, n], max(length[n], MIN_BOX_PX / scale),
                                   max(width[n], MIN_BOX_PX / scale))
@@ -219,6 +220,17 @@ class Renderer:
             self._show(canvas)
         return image
 
+    def _crosses_frame(self, pixels: np.ndarray) -> bool:
+        """Whether the bounding box of ``pixels`` (K, 2) — of a polygon's vertices, so of the polygon — meets the
+        frame."""
+        (u_lo, v_lo), (u_hi, v_hi) = pixels.min(axis=0), pixels.max(axis=0)
+        return bool(u_hi >= 0 and u_lo <= self.width and v_hi >= 0 and v_lo <= self.height)
+
+    def _on_screen(self, pixels: np.ndarray, margin: float) -> np.ndarray:
+        """(K,) whether each of ``pixels`` (K, 2) lies on the frame or within ``margin`` px of it."""
+        u, v = pixels[:, 0], pixels[:, 1]
+        return (u >= -margin) & (u <= self.width + margin) & (v >= -margin) & (v <= self.height + margin)
+
     def _canvas(self, view: _View, static: bool):
         """A canvas with the lanes in ``view``; ``static``: the whole-map view's, drawn once and copied."""
         if static and self._static is not None:
@@ -226,9 +238,10 @@ class Renderer:
         canvas = _PygameCanvas(self.pygame, self.width, self.height, self._get_font()) if self.pygame else \
             _NumpyCanvas(self.width, self.height)
         canvas.fill(BACKGROUND)
-        for outline, _, _ in self._lanes:
+        lanes = self._lanes if static else [lane for lane in self._lanes if self._crosses_frame(view.screen(lane[0]))]
+        for outline, _, _ in lanes:
             canvas.polygon(view.screen(outline), ROAD)
-        for _, left, right in self._lanes:
+        for _, left, right in lanes:
             for line in (left, right):
                 canvas.lines(view.screen(line), MARKING)
         if static:

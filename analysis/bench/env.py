@@ -7,13 +7,16 @@ Measured on one core, in one run, on the built-in highD recording (default episo
 (b) ``controlled``: every vehicle an agent, controlled (goal actions: the speed goal nearest the current speed and
     "keep lane"; every vehicle is simulated by the World);
 (c) ``ego``: one controlled agent (the first vehicle), every other vehicle replayed (replay background);
-(d) highway-env's ``highway-fast-v0`` (1 controlled vehicle + 20 others, random actions, 1 s and 5 simulation
+(d) ``idm``: one controlled agent, every other vehicle simulated by the ``idm`` background (IDM + MOBIL);
+(e) ``reactive``: one controlled agent, the ``reactive`` background (the planner, one batched rollout per decision
+    for every planned vehicle);
+(f) highway-env's ``highway-fast-v0`` (1 controlled vehicle + 20 others, random actions, 1 s and 5 simulation
     frames per step).
 
 Vehicle-steps/s = Σ over env steps of the vehicles in the scene (present bodies of the World; highway-env: its
-road's vehicles) / wall time, resets included; ratio = ours / highway-env's (target >= 20). Simulated
-vehicle-seconds per second (vehicle-steps/s × simulated seconds per step) are reported too: an env step is 0.2 s
-here and 1 s in highway-fast-v0, while both run 5 simulation frames per step.
+road's vehicles) / wall time, resets included. Every row gives both units: env steps/s and simulated
+vehicle-seconds per wall second (vehicle-steps/s × simulated seconds per step: an env step is 0.2 s here and 1 s
+in highway-fast-v0, while both run 5 simulation frames per step), each with its ratio to highway-env's.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ CONFIGS = {
     "replay": {"agents": "all", "agent_mode": "replay"},
     "controlled": {"agents": "all"},
     "ego": {"agents": "first"},
+    "idm": {"agents": "first", "background": "idm"},
+    "reactive": {"agents": "first", "background": "reactive"},
 }
 
 
@@ -120,6 +125,7 @@ def bench_env(seconds: float = 3.0, highway_seconds: float = 3.0) -> dict:
     result["simulated_time_ratios"] = {name: (result[name]["vehicle_seconds_per_s"] / highway["vehicle_seconds_per_s"]
                                               if highway else None) for name in CONFIGS}
     result["target_ratio"] = 20.0
+    result["idm_target_simulated_time_ratio"] = 10.0
     result["cpu_count"] = os.cpu_count()
     return result
 
@@ -131,20 +137,21 @@ def format_bench_env(figures: dict) -> str:
 
     lines = []
     labels = {"replay": "all vehicles replayed (agents + replay background)",
-              "controlled": "all vehicles controlled", "ego": "one controlled agent, replay background"}
+              "controlled": "all vehicles controlled", "ego": "one controlled agent, replay background",
+              "idm": "one controlled agent, idm background", "reactive": "one controlled agent, reactive background"}
     for name in CONFIGS:
         f = figures[name]
-        ratio = figures["ratios"][name]
-        lines.append(f"parallel_env highD, {labels[name]}: {num(f['vehicle_steps_per_s'])} vehicle-steps/s "
-                     f"({f['steps_per_s']:.0f} steps/s x {f['vehicles_per_step']:.1f} vehicles, "
-                     f"{f['step_seconds']:g} s/step)" + (f", {ratio:.1f}x highway-env" if ratio else ""))
+        ratio, simulated = figures["ratios"][name], figures["simulated_time_ratios"][name]
+        lines.append(f"parallel_env highD, {labels[name]}: {f['steps_per_s']:.0f} env steps/s, "
+                     f"{num(f['vehicle_seconds_per_s'])} simulated vehicle-s/s ({num(f['vehicle_steps_per_s'])} "
+                     f"vehicle-steps/s, {f['vehicles_per_step']:.1f} vehicles, {f['step_seconds']:g} s/step)"
+                     + (f"; {ratio:.1f}x highway-env in vehicle-steps/s, {simulated:.1f}x in vehicle-s/s"
+                        if ratio else ""))
     h = figures["highway_env"]
     if h:
-        lines.append(f"highway-env highway-fast-v0: {num(h['vehicle_steps_per_s'])} vehicle-steps/s "
-                     f"({h['steps_per_s']:.0f} steps/s x {h['vehicles_per_step']:.1f} vehicles, "
-                     f"{h['step_seconds']:g} s/step)")
-        lines.append("simulated vehicle-seconds per second vs highway-env: " + ", ".join(
-            f"{name} {figures['simulated_time_ratios'][name]:.1f}x" for name in CONFIGS))
+        lines.append(f"highway-env highway-fast-v0: {h['steps_per_s']:.0f} env steps/s, "
+                     f"{num(h['vehicle_seconds_per_s'])} simulated vehicle-s/s ({num(h['vehicle_steps_per_s'])} "
+                     f"vehicle-steps/s, {h['vehicles_per_step']:.1f} vehicles, {h['step_seconds']:g} s/step)")
     else:
         lines.append("highway-env not installed: no comparison")
     return "\n".join(lines)

@@ -16,8 +16,10 @@ def add_parser(commands) -> None:
                     "highway-env's road simulation with 40 vehicles in the same run (ratios). io: write a "
                     "highD-sized synthetic recording (about 1,500 tracks and 1.2 M rows for 17 minutes), then load "
                     "it with SimCARS and with plain pandas.read_csv, each in a fresh process; prints seconds, peak "
-                    "memory (MB) and the ratio. env: vehicle-steps/s of parallel_env on the built-in highD recording "
-                    "(all replayed, all controlled, one agent) next to highway-env's highway-fast-v0. analysis: "
+                    "memory (MB) and the ratio. env: env steps/s, vehicle-steps/s and simulated vehicle-seconds per "
+                    "wall second of parallel_env on the built-in highD recording (all replayed, all controlled, one "
+                    "agent with a replay, idm or reactive background) next to highway-env's highway-fast-v0. "
+                    "analysis: "
                     "wall and CPU seconds of the causal analysis per built-in convoy scene on one core, with the "
                     "breakdown (extraction, learning, twin worlds), the median and the work done. all: every one.")
     bench.add_argument("target", choices=["world", "env", "io", "analysis", "all"], help="what to measure")

@@ -10,14 +10,16 @@ a World), ``dynamics`` (FWD bicycle, drag, integration), ``contacts`` (boxes, co
 actions), ``indices`` (its fields as plain indices), ``arguments`` (argument checks), ``world_config``
 (WorldConfig), ``world`` (the World: construction, batching, outcomes), ``interventions`` (``do``, ``then=``
 schedules, ``remove``), ``stepping`` (one step, ``rollout``), ``scm`` (the structural equations as a graph),
-``planner`` (candidates and reward metrics), ``extraction`` (the actions of a log).
+``planner`` (candidates and reward metrics), ``extraction`` (the actions of a log), ``following`` (the
+leaders and followers of car-following backgrounds, compiled).
 
 This face is what the layers above import; the modules behind it are free to change.
 """
 
 from .contacts import boxes_overlap
-from .controller import GAP_RANGE, MAX_STEER, MAX_TORQUE, safe_speed
+from .controller import GAP_RANGE, MAX_STEER, MAX_TORQUE, SPEED_HORIZON_MIN, safe_speed
 from .extraction import ExtractionParams, TimedAction, extract_actions, extract_all, recorded_speed
+from .following import lane_neighbours
 from .kernels import nearest_neighbours
 from .lanes import LaneIndex
 from .planner import (
@@ -43,7 +45,7 @@ from .world_config import WorldConfig
 
 __all__ = ["Action", "BodyMode", "Candidates", "ExtractionParams", "GAP_RANGE", "INT", "LaneIndex", "MAX_STEER",
            "MAX_TORQUE", "METRICS", "MIN_HEADWAY_SPEED", "Outcome", "Plan", "REAL", "RecordedOutputs",
-           "RewardProfile", "SPEED_GOALS", "TimedAction", "World", "WorldConfig", "WorldState", "boxes_overlap",
-           "candidate_grid", "extract_actions", "extract_all", "first_best", "lane_options", "nearest_neighbours",
-           "planning_candidates", "recorded_outputs", "recorded_speed", "reward_features", "rewards", "safe_speed",
-           "simulate_candidates", "tracks_in_window"]
+           "RewardProfile", "SPEED_GOALS", "SPEED_HORIZON_MIN", "TimedAction", "World", "WorldConfig", "WorldState",
+           "boxes_overlap", "candidate_grid", "extract_actions", "extract_all", "first_best", "lane_neighbours",
+           "lane_options", "nearest_neighbours", "planning_candidates", "recorded_outputs", "recorded_speed",
+           "reward_features", "rewards", "safe_speed", "simulate_candidates", "tracks_in_window"]

@@ -1,0 +1,72 @@
+"""The numba kernel of the car-following backgrounds' neighbour search: for each of M bodies the nearest body ahead
+(leader) and behind (follower) among those in a set of lanes, with bumper gaps along the body's heading.
+
+Kept beside ``kernels`` (same compilation flags: float64, no fast-math, IEEE division, cached beside this file) as a
+file of its own: numba checks only a kernel's own file for changes. ``tests/envs/test_background_idm.py`` checks it
+against a numpy statement of the same search.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_jit = njit(cache=True, error_model="numpy")
+
+
+@_jit
+def _member(j, lane_a, lane_b, lane, goal):
+    """Whether body j's lane (the one containing its centre) or its lane goal is lane_a or lane_b (−1: none)."""
+    here, target = lane[j], goal[j]
+    return (here >= 0 and (here == lane_a or here == lane_b)) or (target >= 0 and (target == lane_a or
+                                                                                   target == lane_b))
+
+
+@_jit
+def lane_neighbours(bodies, lane_a, lane_b, overlap, px, py, cos_h, sin_h, present, lane, goal, half_length,
+                    half_width, reach):
+    """Leader and follower of each body ``bodies[m]`` of one world: (leader, leader_gap, follower, follower_gap),
+    each (M,) — column indices (−1: none) and bumper gaps (m; +inf: none).
+
+    Body j ≠ i counts for entry m if it is present, its centre lies within ``reach`` (m) of i's along i's heading
+    (s = d_i·(p_j − p_i), 0 < |s| ≤ reach) and it belongs to lane ``lane_a[m]`` or ``lane_b[m]`` (its centre's
+    lane ``lane[j]`` or its lane goal ``goal[j]`` is one of them; −1 matches nothing). Where ``overlap`` (car
+    following), a lane member alongside (bumper gap ≤ 0) does not count, but any body whose centre lies within the
+    half-width sum of i's centre line (|p_j − p_i|² − s² < (w_i/2 + w_j/2)²) does. The leader is the one with the
+    smallest s > 0, the follower the one with the largest s < 0 (ties: lowest column); the bumper gap is
+    |s| − l_i/2 − l_j/2.
+
+    Args:
+        bodies, lane_a, lane_b: (M,) int64 columns and lane indices.  overlap: bool.
+        px, py, cos_h, sin_h: (N,) positions (m) and heading cos/sin.  present: (N,) bool.
+        lane, goal: (N,) int64 lane index containing each centre and lane goal index (−1: none).
+        half_length, half_width: (N,) m.  reach: m.
+    """
+    count = len(bodies)
+    leader = np.full(count, -1, np.int64)
+    follower = np.full(count, -1, np.int64)
+    leader_gap = np.full(count, np.inf)
+    follower_gap = np.full(count, np.inf)
+    for m in range(count):
+        i = bodies[m]
+        x, y, c, s = px[i], py[i], cos_h[i], sin_h[i]
+        ahead, behind = np.inf, np.inf
+        for j in range(len(px)):
+            if j == i or not present[j]:
+                continue
+            dx, dy = px[j] - x, py[j] - y
+            along = c * dx + s * dy
+            if not abs(along) <= reach or along == 0.0:
+                continue
+            gap = abs(along) - half_length[i] - half_length[j]
+            member = _member(j, lane_a[m], lane_b[m], lane, goal) and (gap > 0.0 or not overlap)
+            if not member and overlap:
+                width = half_width[i] + half_width[j]
+                member = dx * dx + dy * dy - along * along < width * width
+            if not member:
+                continue
+            if along > 0.0 and along < ahead:
+                ahead, leader[m], leader_gap[m] = along, j, gap
+            elif along < 0.0 and -along < behind:
+                behind, follower[m], follower_gap[m] = -along, j, gap
+    return leader, leader_gap, follower, follower_gap
