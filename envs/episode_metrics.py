@@ -27,8 +27,6 @@ import math
 
 import numpy as np
 
-from simcars.replay import Recording
-
 from .world import World, boxes_overlap
 
 __all__ = ["ACCUMULATORS", "agent_summary", "collision_partners", "episode_summary", "logged_positions",
@@ -51,13 +49,17 @@ def start_agents(arrays: dict[str, np.ndarray], rows: np.ndarray, positions: np.
     arrays["previous_x"][rows], arrays["previous_y"][rows] = positions[:, 0], positions[:, 1]
 
 
-def logged_positions(recording: Recording, track_ids: np.ndarray, frame: int) -> np.ndarray:
-    """(K, 2) logged positions (m) of ``track_ids`` at ``frame``; NaN where a track has no record then."""
-    out = np.full((len(track_ids), 2), math.nan)
-    for k, track_id in enumerate(track_ids.tolist()):
-        track = recording.track(track_id)
-        if track.first_frame <= frame <= track.last_frame:
-            out[k] = track.position[frame - track.first_frame]
+def logged_positions(world: World, columns: np.ndarray, lives: np.ndarray, frame: int) -> np.ndarray:
+    """(K, 2) logged positions (m) at ``frame`` of the bodies ``columns`` of ``world``, whose logs span the frames
+    ``lives`` (K, 2) (first, last); NaN where a log has no record then."""
+    recorded = world.recorded
+    out = np.full((len(columns), 2), math.nan)
+    row = recorded.row(frame)
+    if row is None:
+        return out
+    logged = (lives[:, 0] <= frame) & (frame <= lives[:, 1]) & recorded.present[row, columns]
+    out[logged, 0] = recorded.field("px")[row, columns[logged]]
+    out[logged, 1] = recorded.field("py")[row, columns[logged]]
     return out
 
 

@@ -38,6 +38,7 @@ class IntervalResults:
     agent_ids: np.ndarray
     possible_agents: list[str]
     _columns: np.ndarray
+    _lives: np.ndarray
     _log_end: np.ndarray
     _observation: KinematicsObservation
     _arrays: dict[str, np.ndarray]
@@ -91,14 +92,14 @@ class IntervalResults:
         lanes = s.lanes[0, columns]
         off_lanes = present & ~lanes.any(axis=1) if lanes.shape[1] else np.zeros(len(rows), dtype=bool)
         map_exit = np.zeros(len(rows), dtype=bool)
-        for k in np.flatnonzero(off_lanes).tolist():
-            map_exit[k] = self.recording.road_map.past_end(positions[k])
+        if off_lanes.any():
+            map_exit[off_lanes] = self.recording.road_map.past_end(positions[off_lanes])
         force = self.config.crash_force
         crashed = outcome.max_env_force > force
         at_fault = crashed if outcome.max_fault_force is None else outcome.max_fault_force > force
         off_road = off_lanes & ~map_exit
         divergence = np.full(len(rows), np.nan)
-        logged = logged_positions(self.recording, self.agent_ids[rows[present]], frame)
+        logged = logged_positions(self.world, self._columns[rows[present]], self._lives[rows[present]], frame)
         divergence[present] = record_step(self._arrays, rows[present], positions[present], logged, crashed[present],
                                           at_fault[present], off_road[present])
         return {"crashed": crashed, "at_fault": at_fault, "off_road": off_road, "map_exit": map_exit,

@@ -176,7 +176,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._lookahead = (REBASE_STEPS + 1) * frames.step
         lives = np.array([[recording.tracks[int(i)].first_frame, recording.tracks[int(i)].last_frame] for i in ids],
                          dtype=np.int64).reshape(-1, 2)
-        self._log_end = lives[:, 1]
+        self._lives, self._log_end = lives, lives[:, 1]
         self._entry = np.array([frames.entry(int(f)) for f in lives[:, 0]], dtype=np.int64)
         self._sim_start = np.maximum(self._entry, lives[:, 0] + 1)
         self._actions = action_type(config.action_type, config.speed_goals, config.goal_space)

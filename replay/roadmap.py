@@ -143,15 +143,6 @@ class Lane:
         return LanePoint(self.id, s, offset, _frozen(feet[k]), math.atan2(direction[1], direction[0]))
 
 
-def _centre_distance(lane: Lane, projected: LanePoint, point: np.ndarray) -> float:
-    """Distance (m) from ``point`` to ``lane``'s centre line itself (its ``projected`` point; beyond the ends, the
-    end point rather than the extended segment)."""
-    assert lane.centre is not None  # __post_init__ derives it
-    if 0.0 <= projected.s <= lane.length:
-        return abs(projected.offset)
-    return float(np.hypot(*(point - lane.centre[-1 if projected.s > lane.length else 0])))
-
-
 def _inside_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Even-odd point-in-polygon test, with points within BOUNDARY_TOLERANCE of an edge counted inside."""
     a = polygon
@@ -197,6 +188,7 @@ class RoadMap:
                         raise ConfigError(f"road map: lane {lane.id} names {relation} {other}, which is not a lane")
         self._lanes: Mapping[int, Lane] = MappingProxyType(by_id)
         self._ids = np.array(list(by_id), dtype=np.int64)
+        self._segments: tuple[np.ndarray, ...] | None = None
 
     def __reduce__(self):
         """Pickled (and deep-copied) as its lanes; the read-only view cannot be."""
@@ -247,16 +239,37 @@ class RoadMap:
         projections = [self._lanes[i].project(point) for i in candidates]
         return min(projections, key=lambda lp: abs(lp.offset))
 
-    def past_end(self, point: np.ndarray) -> bool:
-        """Whether ``point`` (2,) has left the map along a road: on no lane, and its projection on the nearest
-        centre line (by distance to the line, not its extension) falls past that lane's end where no lane continues
-        it, or before its start where none leads into it. A point beside a lane has left the road instead."""
-        if not self._lanes or self.lanes_at(point):
-            return False
-        p = np.asarray(point, dtype=np.float64)
-        lane, nearest = min(((lane, lane.project(p)) for lane in self._lanes.values()),
-                            key=lambda pair: _centre_distance(pair[0], pair[1], p))
-        return (nearest.s > lane.length and not lane.successors) or (nearest.s < 0 and not lane.predecessors)
+    def past_end(self, points: np.ndarray) -> np.ndarray:
+        """Whether each of ``points`` (K, 2) has left the map along a road: on no lane, with the nearest point of
+        the nearest centre line (by distance to the line itself, not its extension) at the end of a lane no lane
+        continues, the point beyond it, or at the start of a lane none leads into, the point before it. A point
+        beside a lane has left the road instead. (K,) bool."""
+        points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        if not self._lanes:
+            return np.zeros(len(points), dtype=bool)
+        starts, vectors, first, last, open_start, open_end = self._centre_segments()
+        length2 = np.einsum("si,si->s", vectors, vectors)
+        t = np.einsum("ksi,si->ks", points[:, None, :] - starts, vectors) / np.where(length2 > 0, length2, 1.0)
+        feet = starts + np.clip(t, 0.0, 1.0)[..., None] * vectors
+        nearest = np.argmin(np.hypot(*np.moveaxis(points[:, None, :] - feet, -1, 0)), axis=1)       # (K,)
+        t_near = t[np.arange(len(points)), nearest]
+        beyond = (last[nearest] & open_end[nearest] & (t_near > 1.0)) | \
+            (first[nearest] & open_start[nearest] & (t_near < 0.0))
+        return beyond & ~self.containment(points).any(axis=1)
+
+    def _centre_segments(self) -> tuple[np.ndarray, ...]:
+        """Every lane's centre-line segments at once (built on first use): starts and vectors (S, 2) m, whether a
+        segment is its lane's first / last, and whether that lane has no predecessor / no successor."""
+        if self._segments is None:
+            parts = []
+            for lane in self._lanes.values():
+                assert lane.centre is not None  # __post_init__ derives it
+                count = len(lane.centre) - 1
+                index = np.arange(count)
+                parts.append((lane.centre[:-1], np.diff(lane.centre, axis=0), index == 0, index == count - 1,
+                              np.full(count, not lane.predecessors), np.full(count, not lane.successors)))
+            self._segments = tuple(np.concatenate(column) for column in zip(*parts))
+        return self._segments
 
     def bounds(self) -> tuple[float, float, float, float]:
         """(x_min, y_min, x_max, y_max) of every lane outline (m)."""

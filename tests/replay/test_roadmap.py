@@ -55,16 +55,16 @@ def test_projection_gives_arc_length_and_left_positive_offset():
 def test_past_end_is_leaving_along_a_road_not_beside_it():
     road = highd_road_map(UPPER, LOWER)
     x_lo, _, x_hi, _ = road.bounds()
-    assert road.past_end((x_hi + 20.0, -30.35)) and road.past_end((x_lo - 20.0, -30.35))   # lane 7, both ends
-    assert road.past_end((x_lo - 20.0, -14.6))                                             # lane 3 drives -x
-    assert not road.past_end((100.0, -30.35))                                              # on a lane
-    assert not road.past_end((100.0, -22.0)) and not road.past_end((100.0, -45.0))         # median, verge
+    points = [(x_hi + 20.0, -30.35), (x_lo - 20.0, -30.35),      # lane 7, past both ends
+              (x_lo - 20.0, -14.6),                                # lane 3, which drives -x
+              (100.0, -30.35), (100.0, -22.0), (100.0, -45.0)]     # on a lane, the median, the verge
+    assert road.past_end(points).tolist() == [True, True, True, False, False, False]
     first = Lane(1, np.array([[0.0, 2.0], [50.0, 2.0]]), np.array([[0.0, -2.0], [50.0, -2.0]]), successors=(2,))
     second = Lane(2, np.array([[50.0, 2.0], [100.0, 2.0]]), np.array([[50.0, -2.0], [100.0, -2.0]]),
                   predecessors=(1,))
     chained = RoadMap([first, second])
-    assert chained.past_end((120.0, 0.0)) and chained.past_end((-20.0, 0.0))
-    assert not chained.past_end((25.0, 10.0))
+    assert chained.past_end([(120.0, 0.0), (-20.0, 0.0), (25.0, 10.0), (52.0, 5.0)]).tolist() == [True, True, False,
+                                                                                                 False]
 
 
 def test_curved_lane_containment_and_projection():
