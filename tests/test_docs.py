@@ -39,9 +39,7 @@ def test_docs_page_is_self_contained(page: Path):
 
 
 def test_docs_site_builds_strict(tmp_path: Path):
-    pytest.importorskip("mkdocs")
-    pytest.importorskip("mkdocstrings_handlers.python")
-    pytest.importorskip("material")
+    # mkdocs, mkdocstrings[python] and mkdocs-material come with the test extra: a missing one fails the build below
     site = tmp_path / "site"
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
     result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet",

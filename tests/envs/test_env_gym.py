@@ -102,7 +102,6 @@ def test_bad_config_names_the_key():
 
 
 def test_sb3_ppo_smoke():
-    pytest.importorskip("stable_baselines3")
     import torch
     from stable_baselines3 import PPO
 

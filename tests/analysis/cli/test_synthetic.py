@@ -226,8 +226,6 @@ def test_highd_lane_changes_and_cut_ins_in_ground_truth(highd):
 
 
 def test_write_generated_writes_dataset_files_and_ground_truth(tmp_path, highd, exid):
-    pytest.importorskip("simcars.replay.highd")
-    pytest.importorskip("simcars.replay.levelx")
     paths = write_generated(highd, tmp_path / "highd", recording_id=3)
     assert (tmp_path / "highd" / "03_groundTruth.json") in paths and all(p.exists() for p in paths)
     paths = write_generated(exid, tmp_path / "exid")
