@@ -141,32 +141,29 @@ def _world_config(key: str, value):
     raise ConfigError(f"option {key!r} must be a WorldConfig or a dict of its fields, got {value!r}")
 
 
-def _extraction(key: str, value):
-    from .world import ExtractionParams
-
-    if value is None or isinstance(value, ExtractionParams):
+def _parameters(key: str, value, kind: type):
+    """A ``kind`` parameters dataclass from itself or a dict of some of its fields; None stays None."""
+    if value is None or isinstance(value, kind):
         return value
     if isinstance(value, Mapping):
-        known = {f.name for f in fields(ExtractionParams)}
+        known = {f.name for f in fields(kind)}
         unknown = sorted(set(value) - known)
         if unknown:
             raise ConfigError(f"option {key!r}: unknown field(s) {unknown}; fields are {sorted(known)}")
-        return ExtractionParams(**value)
-    raise ConfigError(f"option {key!r} must be ExtractionParams or a dict of its fields, got {value!r}")
+        return kind(**value)
+    raise ConfigError(f"option {key!r} must be {kind.__name__} or a dict of its fields, got {value!r}")
+
+
+def _extraction(key: str, value):
+    from .world import ExtractionParams
+
+    return _parameters(key, value, ExtractionParams)
 
 
 def _idm(key: str, value):
     from .idm import IdmParams
 
-    if value is None or isinstance(value, IdmParams):
-        return value
-    if isinstance(value, Mapping):
-        known = {f.name for f in fields(IdmParams)}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            raise ConfigError(f"option {key!r}: unknown field(s) {unknown}; fields are {sorted(known)}")
-        return IdmParams(**value)
-    raise ConfigError(f"option {key!r} must be IdmParams or a dict of its fields, got {value!r}")
+    return _parameters(key, value, IdmParams)
 
 
 def _profile(key: str, value) -> RewardProfile:

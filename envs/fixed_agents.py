@@ -15,24 +15,21 @@ from collections.abc import Collection, Sequence
 
 import numpy as np
 
-__all__ = ["every_agent"]
+__all__ = ["done_together", "every_agent"]
 
 
-def every_agent(names: Sequence[str], active: Collection[str], zero: np.ndarray, over: bool,
-                terminated: Collection[str], observations: dict, rewards: dict | None, infos: dict):
-    """Complete one step's (or, with ``rewards`` None, a reset's) outputs for every agent of ``names``: those not
-    in ``active`` get ``zero`` (a copy) and reward 0, every info its ``active`` flag; with ``over`` every agent is
-    done (terminated if in ``terminated``). Returns (observations, rewards, terminations, truncations, infos), or
-    (observations, infos) for a reset."""
+def every_agent(names: Sequence[str], active: Collection[str], zero: np.ndarray, observations: dict,
+                infos: dict) -> None:
+    """Complete a reset's or a step's ``observations`` and ``infos`` for every agent of ``names``, in place: those
+    not in ``active`` get ``zero`` (a copy), every info its ``active`` flag."""
     for name in names:
         if name not in observations:
             observations[name] = zero.copy()
-        info = infos.setdefault(name, {})
-        info["active"] = name in active
-    if rewards is None:
-        return observations, infos
-    for name in names:
-        rewards.setdefault(name, 0.0)
-    terminations = {name: over and name in terminated for name in names}
-    truncations = {name: over and name not in terminated for name in names}
-    return observations, rewards, terminations, truncations, infos
+        infos.setdefault(name, {})["active"] = name in active
+
+
+def done_together(names: Sequence[str], over: bool, terminated: Collection[str]) -> tuple[dict, dict]:
+    """A step's terminations and truncations: every agent of ``names`` done once the episode is ``over`` —
+    terminated if in ``terminated``, else truncated — and none before."""
+    return ({name: over and name in terminated for name in names},
+            {name: over and name not in terminated for name in names})

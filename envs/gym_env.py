@@ -23,7 +23,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 from simcars.replay import ConfigError
 
@@ -67,8 +66,6 @@ class SimCARSEnv(gym.Env):
         config = make_config(options, "gym")
         scenarios = Scenarios(config)
         first = scenarios.first
-        if config.ego_id is not None and len(scenarios) == 1:
-            scenarios.draw(np.random.default_rng(0), ego=config.ego_id)       # checks the ego (ConfigError)
         self.config, self.scenarios, self._options = config, scenarios, options
         self.recording = first.recording
         self.metadata = {**type(self).metadata, "render_fps": first.recording.meta.frame_rate / first.step}

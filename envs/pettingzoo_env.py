@@ -57,7 +57,7 @@ from .background import make_background
 from .env_config import EnvConfig, make_config, merge_options
 from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
 from .episode_metrics import episode_summary, new_accumulators, start_agents
-from .fixed_agents import every_agent
+from .fixed_agents import done_together, every_agent
 from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
 from .rewards import ProfileTable, interval_rewards
@@ -247,8 +247,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
             self.render()
         if self.config.fixed_agents:
             self.agents = list(self.possible_agents)
-            return every_agent(self.possible_agents, set(observations), self._zero_observation(), False, (),
-                               observations, None, infos)
+            every_agent(self.possible_agents, set(observations), self._zero_observation(), observations, infos)
         return observations, infos
 
     def step(self, actions: dict[str, Any]):
@@ -305,9 +304,10 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         if self.config.fixed_agents:
             over = not (arrays["status"] != DONE).any()
             self.agents = [] if over else list(names)
-            terminated = [names[a] for a in np.flatnonzero(arrays["terminated"]).tolist()]
-            return every_agent(names, set(rewards_out), self._zero_observation(), over, terminated, observations,
-                               rewards_out, infos)
+            every_agent(names, set(rewards_out), self._zero_observation(), observations, infos)
+            rewards_out = {name: rewards_out.get(name, 0.0) for name in names}
+            terminations, truncations = done_together(names, over, {names[a] for a in np.flatnonzero(
+                arrays["terminated"]).tolist()})
         return observations, rewards_out, terminations, truncations, infos
 
     # ------------------------------------------------------------------------------------------------ parts
@@ -423,7 +423,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         return self._global.state(self.world, self._active, self._agent_master[self._live_rows()])
 
     def _zero_observation(self) -> np.ndarray:
-        space = self._observation.space()
+        space = self._observation_spaces[self.possible_agents[0]]
         return np.zeros(space.shape, dtype=space.dtype)
 
     def episode_summary(self) -> dict[str, float | int | None]:

@@ -238,10 +238,12 @@ class Renderer:
         canvas = _PygameCanvas(self.pygame, self.width, self.height, self._get_font()) if self.pygame else \
             _NumpyCanvas(self.width, self.height)
         canvas.fill(BACKGROUND)
-        lanes = self._lanes if static else [lane for lane in self._lanes if self._crosses_frame(view.screen(lane[0]))]
-        for outline, _, _ in lanes:
-            canvas.polygon(view.screen(outline), ROAD)
-        for _, left, right in lanes:
+        outlines = [(view.screen(outline), left, right) for outline, left, right in self._lanes]
+        if not static:
+            outlines = [lane for lane in outlines if self._crosses_frame(lane[0])]
+        for outline, _, _ in outlines:
+            canvas.polygon(outline, ROAD)
+        for _, left, right in outlines:
             for line in (left, right):
                 canvas.lines(view.screen(line), MARKING)
         if static:

@@ -60,6 +60,8 @@ class Scenarios:
             self._sources = recording_choices(config.dataset, config.data_dir, config.recording)
         self._loaded: dict[int, Scenario] = {}
         self.first = self.scenario(0)
+        if config.ego_id is not None and len(self) == 1:
+            _ego(self.first, config.ego_id)                       # a fixed ego must be one of the only scenario's
 
     def __len__(self) -> int:
         return len(self._sources)
@@ -88,7 +90,7 @@ class Scenarios:
         ego = _ego(scenario, ego)
         lo, hi = scenario.starts[ego]
         if start_frame is None:
-            start = int(rng.integers(lo, hi + 1)) if self.config.random_start and hi > lo else lo
+            start = int(rng.integers(lo, hi + 1)) if hi > lo else lo         # hi = lo without random_start
         else:
             start = _start(scenario, ego, start_frame)
         return scenario, ego, scenario.frames(start)
@@ -111,10 +113,9 @@ class Scenarios:
         last = recording.frame_range[1]
         starts = {}
         for track_id, track in recording.tracks.items():
-            latest = min(track.last_frame - 1, last - step) if self.config.random_start else track.first_frame
-            if is_vehicle(track) and track.last_frame - track.first_frame >= 2 and \
-                    track.first_frame <= min(latest, track.last_frame - 1, last - step):
-                starts[int(track_id)] = (track.first_frame, latest)
+            latest = min(track.last_frame - 1, last - step)
+            if is_vehicle(track) and track.last_frame - track.first_frame >= 2 and track.first_frame <= latest:
+                starts[int(track_id)] = (track.first_frame, latest if self.config.random_start else track.first_frame)
         return self._checked(Scenario(f"recording {recording.meta.recording_id}", recording, starts, step, length))
 
     def _scene(self, path: Path) -> Scenario:

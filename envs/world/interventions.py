@@ -119,28 +119,8 @@ class Interventions:
 
     def _goals(self, body_id: int, action: Action, count: int) -> tuple[np.ndarray, ...]:
         """``do``'s checked goals of ``action`` for ``count`` worlds: speed goal, its frame, lane goal frame and lane
-        goal (lane index, −1 for none)."""
-        speed = per_world(action.speed, count, "speed goal", float)
-        if not np.all(np.isfinite(speed)) or np.any(speed < 0):
-            bad = speed[~(np.isfinite(speed) & (speed >= 0))][0]
-            raise ConfigError(f"speed goal of body {body_id} must be a finite speed >= 0 m/s, got {bad}")
-        speed_frame = per_world(action.speed_frame, count, "speed goal frame", float)
-        lane_frame = speed_frame if action.lane_frame is None else per_world(action.lane_frame, count,
-                                                                             "lane goal frame", float)
-        for name, value in (("speed goal frame", speed_frame), ("lane goal frame", lane_frame)):
-            if not np.all(np.isfinite(value)):
-                raise ConfigError(f"{name} of body {body_id} must be a finite frame index, got "
-                                  f"{value[~np.isfinite(value)][0]}")
-        if action.lane is None:
-            lane_goal = np.full(count, -1, dtype=np.int64)
-        else:
-            lane_ids = per_world(action.lane, count, "lane goal", int)
-            lane_goal = np.array([self.lane_index.index_of(i) for i in lane_ids], dtype=np.int64)
-            if np.any(lane_goal < 0):
-                bad = lane_ids[lane_goal < 0][0]
-                raise ConfigError(f"lane goal {bad} of body {body_id} is not a lane of the map; lanes are "
-                                  f"{sorted(int(i) for i in self.lane_index.ids)}")
-        return speed, speed_frame, lane_frame, lane_goal
+        goal (lane index, −1 for none) — ``_many_goals`` with the one body in every entry."""
+        return self._many_goals([body_id] * count, action, count)
 
     def _check_start(self, body_id: int, column: int, from_frame: int, selected: np.ndarray) -> np.ndarray:
         """``do``'s check that ``body_id`` can take an action from ``from_frame`` in the ``selected`` worlds; the
