@@ -63,6 +63,10 @@ class AnalysisConfig:
             left out of its factual candidate worlds (``twins`` module docstring, "Followers").
         outcome_horizon_s: the longest horizon (s) over which an action's outcome is simulated and observed (None:
             until the agent's next action starts, as the reference; ``twins`` module docstring, "Horizon").
+        headway_time_s: n of the headway metric r1 = min(dh / (n·fs), 1), the time gap (s) above which a gap counts
+            as fully safe (``envs.planner.RewardProfile.headway_time``). 1 s, the gap motorway drivers keep, by default;
+            the reference's 2 s ("two-second rule") sits above the gap of most followers, so every speed a follower
+            actually chose scores as unsafe and the fit cannot use the metric (``twins`` module docstring, "Headway").
     """
 
     threshold: float = 0.0
@@ -79,24 +83,25 @@ class AnalysisConfig:
     affected_right_of_way: bool = True
     followers_yield: bool = True
     outcome_horizon_s: float | None = 5.0
+    headway_time_s: float = 1.0
 
     @classmethod
     def reference(cls, **changes) -> AnalysisConfig:
         """The reference's method as far as it can be reproduced: asymmetric twins, ``WorldConfig.reference()``,
         the sample-grid action starts, action 0 never a cause nor explained, crashed counterfactuals kept, the signed
-        lane-change metric and unguarded time headway, every collision counted and felt, the recorded followers
-        kept, horizons until the next action."""
+        lane-change metric and unguarded time headway with the two-second rule, every collision counted and felt, the
+        recorded followers kept, horizons until the next action."""
         return cls(twin="asymmetric", world=WorldConfig.reference(), extraction=ExtractionParams(refine_starts=False),
                    first_action_causes=False, first_action_effects=False, discard_crashed=False,
                    signed_lane_change=True,
                    at_fault_collisions=False, raw_time_headway=True, affected_right_of_way=False,
-                   followers_yield=False, outcome_horizon_s=None).replace(**changes)
+                   followers_yield=False, outcome_horizon_s=None, headway_time_s=2.0).replace(**changes)
 
     @property
     def metrics(self) -> RewardProfile:
         """The reward metrics' constants of the analysis (a RewardProfile without weights)."""
         return RewardProfile(signed_lane_change=self.signed_lane_change, at_fault_collisions=self.at_fault_collisions,
-                             raw_time_headway=self.raw_time_headway)
+                             raw_time_headway=self.raw_time_headway, headway_time=self.headway_time_s)
 
     def horizon_frames(self, frame_rate: float) -> int | None:
         """``outcome_horizon_s`` in whole frames at ``frame_rate`` Hz (None without a cap)."""
@@ -124,6 +129,10 @@ class AnalysisConfig:
                                     or not math.isfinite(horizon) or horizon <= 0):
             raise ConfigError(f"AnalysisConfig.outcome_horizon_s must be a number of seconds > 0 or None, got "
                               f"{horizon!r}")
+        gap = self.headway_time_s
+        if isinstance(gap, bool) or not isinstance(gap, (int, float)) or not math.isfinite(gap) or gap <= 0:
+            raise ConfigError(f"AnalysisConfig.headway_time_s must be a number of seconds > 0, got {gap!r}")
+        object.__setattr__(self, "headway_time_s", float(gap))
 
     def replace(self, **changes) -> AnalysisConfig:
         """A copy with some options changed (ConfigError for unknown names)."""

@@ -29,6 +29,11 @@ way the links run") — each an ``AnalysisConfig`` switch, all off in ``Analysis
 - Horizon. The outcome of a candidate is read at most ``outcome_horizon_s`` = 5 s after t_a, the candidate grid's
   longest goal time; beyond it one held goal no longer describes a driver (the reference simulates to the next
   action, up to 18 s on the convoy scenes, over which almost every candidate crashes).
+- Headway. The headway metric r1 = min(dh / (n·fs), 1) counts a gap as fully safe from n = 1 s
+  (``AnalysisConfig.headway_time_s``), the gap motorway drivers keep. With the reference's n = 2 s a follower at
+  1 s scores as unsafe at every speed it could choose, slower ones only a little less: the closeness of the
+  candidates to what it did falls on both sides of its speed while r1 rises monotonically, so the fit gives the
+  metric no weight and the profile cannot see its leader's braking.
 - Continued logs and onsets (``WorldConfig.continue_logs``, ``ExtractionParams.refine_starts``): a leader that
   leaves the camera's view drives on, so its follower's outcome still sees it, and it can still be a cause;
   manoeuvre starts are found to the frame, so a follower reacting 0.3 s after its leader does not seem to act first.

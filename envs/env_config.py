@@ -234,8 +234,9 @@ class EnvConfig:
     data_dir: str | None = option(None, _path, "directory of real recordings in the dataset's format; None: the "
                                                "built-in synthetic recording")
     recording: Any = option(None, _recording, "recording id or file prefix in data_dir, or a replay.Recording; "
-                                              "None: the first recording. Gymnasium: also a list of them or 'all' "
-                                              "(every recording of data_dir), one drawn per episode")
+                                              "None: the first recording. Also a list of them or 'all' (every "
+                                              "recording of data_dir), one drawn per episode (parallel env: with "
+                                              "max_agents)")
     window: tuple[int, int] | None = option(None, _window, "parallel env: (first, last) frame of the episode "
                                                            "(inclusive); None: `duration` s from the first frame")
     duration: float = option(20.0, _positive, "episode length (s) when `window` is None (Gymnasium: from the ego's "
@@ -249,14 +250,22 @@ class EnvConfig:
     fixed_agents: bool = option(False, _bool, "parallel env: every possible agent stays in `agents` from reset to the "
                                               "episode's end (zero observations, no reward and infos 'active' False "
                                               "while it is not live), for SuperSuit and parameter sharing")
+    max_agents: int | None = option(None, lambda key, value: _integer(key, value, minimum=1, allow_none=True),
+                                    "parallel env: agents are N slots agent_0..agent_<N-1>, filled at every reset by "
+                                    "the episode's first N vehicles to enter (the others are background), so that "
+                                    "possible_agents stays the same when resets draw other episodes; None: agents "
+                                    "vehicle_<trackId>, one fixed episode")
     ego_id: int | None = option(None, lambda key, value: _integer(key, value, allow_none=True),
                                 "Gymnasium: track id of the ego vehicle; None: chosen by the reset seed among "
                                 "eligible vehicles")
-    scenes: str | None = option(None, _path, "Gymnasium: a folder of convoy scenes (meta JSONs with their trimmed "
-                                             "recordings); each episode draws a scene and an ego among its agents "
+    scenes: str | None = option(None, _path, "a folder of convoy scenes (meta JSONs with their trimmed "
+                                             "recordings); each episode draws a scene (Gymnasium: and an ego among "
+                                             "its agents; parallel env: its agents are the agents, with max_agents) "
                                              "and starts at the scene's common window")
-    random_start: bool = option(True, _bool, "Gymnasium: the reset seed draws the episode's start among the "
-                                                "ego's recorded frames (False: its first recorded frame)")
+    random_start: bool = option(True, _bool, "the reset seed draws the episode's start: Gymnasium among the ego's "
+                                             "recorded frames (False: its first recorded frame); parallel env with "
+                                             "max_agents and no window, among the recording's frames (False: its "
+                                             "first frame)")
     background: str = option("replay", _one_of(BACKGROUNDS),
                              "non-agent vehicles: 'replay' (log), 'track' (simulated, tracking the log's extracted "
                              "actions), 'reactive' (the paper's planner re-planning near the agents every decision "
@@ -336,8 +345,8 @@ _CHECKS: dict[str, Callable[[str, Any], Any]] = {f.name: f.metadata["check"] for
 
 
 #: Options only one kind of environment takes.
-PARALLEL_ONLY = ("window", "agents", "scene", "agent_mode", "fixed_agents")
-GYM_ONLY = ("ego_id", "scenes", "random_start")
+PARALLEL_ONLY = ("window", "agents", "scene", "agent_mode", "fixed_agents", "max_agents")
+GYM_ONLY = ("ego_id",)
 
 
 def option_names(kind: str) -> tuple[str, ...]:

@@ -91,8 +91,7 @@ def recording_choices(dataset: str, data_dir, recording) -> tuple:
 def resolve_recording(dataset: str, data_dir, recording) -> Recording:
     """A Recording given as an object, or loaded by ``load_recording``; ConfigError if its dataset differs."""
     if recording == "all" or isinstance(recording, tuple):
-        raise ConfigError("option 'recording': the PettingZoo environment plays one recording; a list or 'all' is "
-                          "for the Gymnasium environment, which draws one per episode")
+        raise ConfigError(f"option 'recording' = {recording!r} names several recordings where one is read")
     if isinstance(recording, Recording):
         if data_dir is not None:
             raise ConfigError("give either option 'recording' as a Recording or option 'data_dir', not both")

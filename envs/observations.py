@@ -28,7 +28,8 @@ highD recording (the renderer draws each of the World's bodies), against < 0.01 
 
 Global state (``state()``): per body of the episode's window (agents and background, in id order) presence,
 is-live-agent, x and y (m) relative to the map centre / half the map extent, velocity /40 m/s, cos and sin of the
-heading, length/20 m, width/5 m: (N·10,) float32 in [-1, 1].
+heading, length/20 m, width/5 m: (N·10,) float32 in [-1, 1]. With ``max_agents`` (whose episodes change size) the
+rows are the agents' slots instead, unfilled ones zero: (max_agents·10,).
 """
 
 from __future__ import annotations
@@ -173,19 +174,22 @@ def lane_frame(lane_index, x, y, cos_h, sin_h, lane):
 class GlobalState:
     """The global state of a World (module docstring)."""
 
-    def __init__(self, world):
+    def __init__(self, world, slots: int | None = None):
         xmin, ymin, xmax, ymax = world.recording.road_map.bounds() if len(world.recording.road_map) else (
             -1.0, -1.0, 1.0, 1.0)
         self.centre = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2])
         self.half = np.maximum(np.array([(xmax - xmin) / 2, (ymax - ymin) / 2]), 1.0)
         self.bodies = world.num_bodies
+        self.slots = slots
 
     def space(self) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, shape=(self.bodies * len(STATE_FEATURES),), dtype=np.float32)
+        rows = self.bodies if self.slots is None else self.slots
+        return spaces.Box(-1.0, 1.0, shape=(rows * len(STATE_FEATURES),), dtype=np.float32)
 
-    def state(self, world, rows: np.ndarray, live_rows: np.ndarray) -> np.ndarray:
-        """(N·10,) state of the window's N bodies; ``world`` holds the bodies ``rows`` (window body indices, one per
-        column), the others are absent; ``live_rows``: window indices of the live agents."""
+    def state(self, world, rows: np.ndarray, live_rows: np.ndarray, agents: np.ndarray) -> np.ndarray:
+        """(N·10,) state of the window's N bodies, or with ``slots`` (max_agents) (slots·10,) of the agents' bodies
+        in slot order, unfilled slots zero; ``world`` holds the bodies ``rows`` (window body indices, one per column),
+        the others are absent; ``live_rows``: window indices of the live agents; ``agents`` of every agent."""
         r = world.state.real[:, 0]
         present = world.state.ints[_PRESENT_ROW, 0] == 1
         out = np.zeros((self.bodies, len(STATE_FEATURES)))
@@ -202,6 +206,10 @@ class GlobalState:
         part[~present] = 0.0
         out[rows] = part
         out[live_rows, 1] = 1.0
+        if self.slots is not None:
+            slotted = np.zeros((self.slots, len(STATE_FEATURES)))
+            slotted[:len(agents)] = out[agents]
+            out = slotted
         out = np.nan_to_num(out, nan=0.0)
         np.clip(out, -1.0, 1.0, out=out)
         return out.reshape(-1).astype(np.float32)

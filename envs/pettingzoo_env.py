@@ -1,12 +1,11 @@
 """The PettingZoo environment: ``parallel_env(...)`` → ``SimCARSParallelEnv``, a ParallelEnv over a window of a
 recording whose agents are the recorded vehicles.
 
-Episode. The window ``first..last`` (option ``window``, or ``duration`` s from the recording's first frame; a
-convoy scene's common window for ``agents="scene"``) is cut into decision steps of ``decision_interval`` (k frames);
-one ``step()`` advances the World k frames. Agents ``vehicle_<trackId>`` are the vehicles chosen by ``agents``
-("all", "scene", or track ids); ``possible_agents`` are those that enter before the episode's last decision, so it
-is bounded by the window. An agent enters at the first decision frame at or after its first recorded frame, in its
-recorded state. It leaves:
+Episode (``parallel_episodes``): one window fixed at construction, agents ``vehicle_<trackId>`` (the default), or with
+``max_agents`` one drawn at every reset (recording or scene, start frame), agents the slots ``agent_0``... The window
+is cut into decision steps of ``decision_interval`` (k frames); one ``step()`` advances the World k frames.
+``possible_agents`` are the vehicles that enter before the episode's last decision (or the slots). An agent enters at
+the first decision frame at or after its first recorded frame, in its recorded state. It leaves:
 
 * ``agent_mode="replay"`` (agents follow their logs, actions are accepted and ignored): truncated at the first
   decision frame at or after its log's last frame, with the observation, reward and infos of that last recorded
@@ -28,15 +27,12 @@ Terminations and truncations are Python bools; rewards Python floats. The other 
 mode (``background``). Everything is deterministic (no randomness in stepping).
 
 ``env.clone()`` → ``EnvSnapshot`` / ``env.restore(snapshot)``: the World state (three arrays) and the episode's
-bookkeeping (a few (A,) arrays), for planning agents (MCTS etc.); a snapshot can be restored many times.
+bookkeeping (a few (A,) arrays), for planning agents (MCTS etc.); a snapshot can be restored many times, within its
+episode. The World that steps is the *active* World (``env.world``, ``active_world``): the bodies on the road.
 
-The World that steps is the *active* World (``env.world``, ``active_world``): the bodies on the road, not the window's.
-
-Reset ``options`` are accepted and ignored (the episode is fixed at construction; PettingZoo's API test passes
-arbitrary options). ``fixed_agents=True`` keeps every possible agent in ``agents`` for the whole episode
-(``fixed_agents``). As in highway-env, ``parallel_env(config={...})`` may hold the options and
-``env.configure({...})`` changes them (the environment is rebuilt; call ``reset()`` next). Environments pickle and
-deep-copy.
+``fixed_agents=True`` keeps every possible agent in ``agents`` for the whole episode (``fixed_agents``). As in
+highway-env, ``parallel_env(config={...})`` may hold the options and ``env.configure({...})`` changes them (the
+environment is rebuilt; call ``reset()`` next). Environments pickle and deep-copy.
 """
 
 from __future__ import annotations
@@ -55,11 +51,12 @@ from .actions import KEEP, ContinuousAction, GoalAction, action_type, update_lan
 from .active_world import REBASE_STEPS, ActiveWorld
 from .background import make_background
 from .env_config import EnvConfig, make_config, merge_options
-from .env_data import EpisodeFrames, agent_candidates, load_scene_agents, resolve_recording, scene_window
+from .env_data import EpisodeFrames
 from .episode_metrics import episode_summary, new_accumulators, start_agents
 from .fixed_agents import done_together, every_agent
 from .interval_results import IntervalResults
 from .observations import GlobalState, observation_type
+from .parallel_episodes import Episode, ParallelEpisodes
 from .rewards import ProfileTable, interval_rewards
 from .routes import AgentRoutes
 from .world import INT, REAL, Action, BodyMode, World, WorldConfig, WorldState
@@ -90,8 +87,9 @@ def parallel_env(dataset: str | None = None, data_dir=None, recording=None, wind
 @dataclass(frozen=True, eq=False)
 class EnvSnapshot:
     """A saved episode state (``SimCARSParallelEnv.clone``): the active World (shared constants) with a copy of
-    its state, which window bodies it holds, and the episode's bookkeeping."""
+    its state, which window bodies it holds, and the episode's bookkeeping (of the episode of World ``master``)."""
 
+    master: World
     world: World
     state: WorldState
     active: np.ndarray
@@ -124,30 +122,16 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
     def _build(self, options: dict[str, Any], render_mode: str | None) -> None:
         self._options = options
         config = make_config(options, "parallel")
-        window: tuple[int, int] | None
-        if config.agents == "scene":
-            if config.recording is not None or config.data_dir is not None:
-                raise ConfigError("agents='scene' reads the scene's trimmed recording (option 'scene'); do not pass "
-                                  "options 'recording' or 'data_dir' with it")
-            recording, ids = load_scene_agents(config.scene)
-            window = config.window or scene_window(recording, ids)
-        else:
-            if config.scene is not None:
-                raise ConfigError("option 'scene' is used only with agents='scene'")
-            recording = resolve_recording(config.dataset, config.data_dir, config.recording)
-            ids, window = config.agents, config.window
-        step = config.decision_frames(recording.meta.frame_rate)
-        frames = EpisodeFrames.of(recording, window, config.duration, step)
-        agent_ids = agent_candidates(recording, frames, ids, config.agent_mode == "controlled")
-        if not agent_ids:
-            raise ConfigError(f"no vehicle can be an agent in frames {frames.first}..{frames.last} of recording "
-                              f"{recording.meta.recording_id}")
-        self._setup(config, recording, frames, agent_ids, render_mode)
+        self._episodes, self._rng = ParallelEpisodes(config), np.random.default_rng()
+        first = self._episodes.first
+        self._setup(config, first.recording, first.frames, first.agent_ids, render_mode)
 
     @classmethod
     def _from_parts(cls, config: EnvConfig, recording, frames: EpisodeFrames, agent_ids, render_mode=None):
         """An environment from validated parts (the Gymnasium environment builds one per episode)."""
         env = cls.__new__(cls)
+        env._episodes = ParallelEpisodes(config, Episode(recording, frames, tuple(agent_ids)))
+        env._rng = np.random.default_rng()
         env._setup(config, recording, frames, tuple(agent_ids), render_mode)
         return env
 
@@ -168,8 +152,10 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self.world = master
         ids = np.array(agent_ids, dtype=np.int64)
         self.agent_ids = ids
-        self.possible_agents = [f"vehicle_{i}" for i in ids]
-        self._row = {name: a for a, name in enumerate(self.possible_agents)}
+        slots = config.max_agents
+        self.possible_agents = [f"vehicle_{i}" for i in ids] if slots is None else [f"agent_{k}" for k in range(slots)]
+        self._names = self.possible_agents[:len(ids)]                 # the agent of each row
+        self._row = {name: a for a, name in enumerate(self._names)}
         self._agent_master = np.array([master.column(int(i)) for i in ids], dtype=np.int64)
         self._columns = self._agent_master.copy()
         self._active = np.arange(master.num_bodies)
@@ -181,7 +167,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._sim_start = np.maximum(self._entry, lives[:, 0] + 1)
         self._actions = action_type(config.action_type, config.speed_goals, config.goal_space)
         self._observation = observation_type(config)
-        self._global = GlobalState(master)
+        self._global = GlobalState(master, slots)
         self.state_space = self._global.space()
         profiles = config.reward_profiles or {}
         self._profiles = ProfileTable([profiles.get(int(i), config.reward_profile) for i in ids])
@@ -213,17 +199,23 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
     # ------------------------------------------------------------------------------------------------ episode
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        """Start the episode at the window's first frame: (observations, infos) of the agents recorded there.
-        ``seed`` also seeds every possible agent's action and observation space (seed + the agent's index), so that
-        sampled actions repeat, those of agents entering later included. ``options`` are ignored (the episode is
-        fixed at construction)."""
+        """Start an episode: (observations, infos) of the agents recorded at its first frame. With ``max_agents`` the
+        seed draws it, ``options`` ``recording`` and ``start_frame`` fixing the draws (``parallel_episodes``); other
+        options are ignored. ``seed`` also seeds every possible agent's spaces (seed + the agent's index)."""
         if seed is not None:
-            self._seed = int(seed)
-            for index, agent in enumerate(self.possible_agents):
-                self._action_spaces[agent].seed(self._seed + index)
-                self._observation_spaces[agent].seed(self._seed + index)
+            self._rng = np.random.default_rng(int(seed))
+        options = dict(options or {})
+        recording, start_frame = options.pop("recording", None), options.pop("start_frame", None)
+        if self._episodes.drawn:
+            self._draw(recording, start_frame)
+        else:
+            self._episodes.draw(self._rng, recording, start_frame)      # ConfigError for options that move it
         if options:
-            logger.debug("reset options %s ignored: the episode is fixed at construction", sorted(options))
+            logger.debug("reset options %s ignored", sorted(options))
+        if seed is not None:
+            for index, agent in enumerate(self.possible_agents):
+                self._action_spaces[agent].seed(int(seed) + index)
+                self._observation_spaces[agent].seed(int(seed) + index)
         self._rebase(None)
         count = len(self.agent_ids)
         self._arrays = {
@@ -240,8 +232,8 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         self._enter(entering)
         self._background.at_decision(self.world, self.world.frame, self._columns[self._live_rows()])
         observations = self._observe(entering)
-        self.agents = [self.possible_agents[a] for a in entering]
-        infos = {self.possible_agents[a]: {"track_id": int(self.agent_ids[a]), "frame": self.world.frame,
+        self.agents = [self._names[a] for a in entering]
+        infos = {self._names[a]: {"track_id": int(self.agent_ids[a]), "frame": self.world.frame,
                                            **self._routes.info(a)} for a in entering}
         if self.render_mode == "human":
             self.render()
@@ -249,6 +241,15 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
             self.agents = list(self.possible_agents)
             every_agent(self.possible_agents, set(observations), self._zero_observation(), observations, infos)
         return observations, infos
+
+    def _draw(self, recording, start_frame) -> None:
+        """Set up the next drawn episode; the slots' spaces (and their seeds) and a renderer of the same map stay."""
+        episode = self._episodes.draw(self._rng, recording, start_frame)
+        kept = self._observation_spaces, self._action_spaces, self._renderer
+        self._setup(self.config, episode.recording, episode.frames, episode.agent_ids, self.render_mode)
+        self._observation_spaces, self._action_spaces, self._renderer = kept
+        if self._renderer is not None and self._renderer.road_map is not self.recording.road_map:
+            self.close()
 
     def step(self, actions: dict[str, Any]):
         """Apply the live agents' ``actions`` for one decision interval: (observations, rewards, terminations,
@@ -272,7 +273,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         rewards, metrics = interval_rewards(outcome, self._profiles, rows)
         facts = self._facts(rows, outcome, following)
         ends = self._ends(rows, facts, following)
-        infos = self._infos(rows, [self.possible_agents[a] for a in rows.tolist()], following, metrics, outcome,
+        infos = self._infos(rows, [self._names[a] for a in rows.tolist()], following, metrics, outcome,
                             captured, ends, facts)
         for a, end in ends.items():
             arrays["status"][a] = DONE
@@ -286,7 +287,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         if not self.controlled:
             self._follow_recorded_lanes(rows)
         observations = self._observe(np.concatenate([rows, entering]), captured)
-        names = self.possible_agents
+        names = self._names
         acted = [names[a] for a in rows.tolist()]
         rewards_out = dict(zip(acted, rewards.tolist()))
         terminations, truncations = dict.fromkeys(acted, False), dict.fromkeys(acted, False)
@@ -303,10 +304,11 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
             self.render()
         if self.config.fixed_agents:
             over = not (arrays["status"] != DONE).any()
-            self.agents = [] if over else list(names)
-            every_agent(names, set(rewards_out), self._zero_observation(), observations, infos)
-            rewards_out = {name: rewards_out.get(name, 0.0) for name in names}
-            terminations, truncations = done_together(names, over, {names[a] for a in np.flatnonzero(
+            every = self.possible_agents
+            self.agents = [] if over else list(every)
+            every_agent(every, set(rewards_out), self._zero_observation(), observations, infos)
+            rewards_out = {name: rewards_out.get(name, 0.0) for name in every}
+            terminations, truncations = done_together(every, over, {names[a] for a in np.flatnonzero(
                 arrays["terminated"]).tolist()})
         return observations, rewards_out, terminations, truncations, infos
 
@@ -360,7 +362,7 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         goal = isinstance(self._actions, GoalAction)
         change = np.full(len(self.agent_ids), KEEP, dtype=np.int64)
         if len(acting):
-            first, second = self._actions.decode(values, [self.possible_agents[a] for a in acting.tolist()])
+            first, second = self._actions.decode(values, [self._names[a] for a in acting.tolist()])
             if goal:
                 arrays["speed_goal"][acting], change[acting] = first, second
             else:
@@ -389,13 +391,12 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
     def _acting(self, actions: dict) -> tuple[np.ndarray, list]:
         """(rows, values) of the live agents among the keys of ``actions`` (others are ignored); ConfigError for a
         name that is no agent."""
-        found = [self._row.get(name) for name in actions]
-        if None in found:
-            name = list(actions)[found.index(None)]
-            raise ConfigError(f"action for unknown agent {name!r}; agents are named vehicle_<trackId>, e.g. "
-                              f"{self.possible_agents[0]!r}")
-        acting = np.array(found, dtype=np.int64)
-        values = list(actions.values())
+        unknown = [name for name in actions if name not in self._row and name not in self._observation_spaces]
+        if unknown:
+            raise ConfigError(f"action for unknown agent {unknown[0]!r}; the agents are {self.possible_agents[:3]}...")
+        filled = [(self._row[name], value) for name, value in actions.items() if name in self._row]
+        acting = np.array([row for row, _ in filled], dtype=np.int64)
+        values = [value for _, value in filled]
         live = self._arrays["status"][acting] == LIVE
         if not live.all():
             values = [value for value, ok in zip(values, live.tolist()) if ok]
@@ -420,7 +421,8 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         """The global state for centralised critics (``observations.GlobalState``): (N·10,) float32."""
         if not self._arrays:
             raise ConfigError("call reset() before state()")
-        return self._global.state(self.world, self._active, self._agent_master[self._live_rows()])
+        return self._global.state(self.world, self._active, self._agent_master[self._live_rows()],
+                                  self._agent_master)
 
     def _zero_observation(self) -> np.ndarray:
         space = self._observation_spaces[self.possible_agents[0]]
@@ -447,14 +449,13 @@ class SimCARSParallelEnv(ActiveWorld, IntervalResults, ParallelEnv):
         """Save the episode state (World state arrays + bookkeeping); see ``restore``."""
         if not self._arrays:
             raise ConfigError("call reset() before clone()")
-        return EnvSnapshot(self.world, self.world.state.copy(), self._active.copy(), self._gone.copy(),
+        return EnvSnapshot(self._master, self.world, self.world.state.copy(), self._active.copy(), self._gone.copy(),
                            {k: v.copy() for k, v in self._arrays.items()}, tuple(self.agents))
 
     def restore(self, snapshot: EnvSnapshot) -> None:
         """Return to a state saved by ``clone`` (the snapshot stays valid for further restores)."""
-        if not isinstance(snapshot, EnvSnapshot) or snapshot.world.recording is not self.recording \
-                or len(snapshot.gone) != self._master.num_bodies:
-            raise ConfigError("restore() takes a snapshot made by clone() of this environment")
+        if not isinstance(snapshot, EnvSnapshot) or snapshot.master is not self._master:
+            raise ConfigError("restore() takes a snapshot made by clone() of this environment in this episode")
         snapshot.world.state = snapshot.state.copy()
         self._set_world(snapshot.world, snapshot.active.copy())
         self._gone = snapshot.gone.copy()

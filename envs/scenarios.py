@@ -28,11 +28,13 @@ __all__ = ["Scenario", "Scenarios"]
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """One recording (or scene) to draw episodes from: ``starts`` maps each vehicle that can be the ego to its
-    earliest and latest start frame; ``step`` (frames per decision) and ``length`` (frames of a full episode)."""
+    earliest and latest start frame; ``window_starts`` the earliest and latest start of a parallel env's episode
+    (``parallel_episodes``); ``step`` (frames per decision) and ``length`` (frames of a full episode)."""
 
     label: str
     recording: Recording
     starts: dict[int, tuple[int, int]]
+    window_starts: tuple[int, int]
     step: int
     length: int
 
@@ -77,11 +79,7 @@ class Scenarios:
              start_frame=None) -> tuple[Scenario, int, EpisodeFrames]:
         """The scenario, ego id and frames of the next episode (module docstring); the arguments are the reset
         options, None to draw."""
-        if recording is not None:
-            index = self._index_of(recording)
-        else:
-            index = int(rng.integers(len(self))) if len(self) > 1 else 0
-        scenario = self.scenario(index)
+        scenario = self.scenario(self.index(rng, recording))
         if ego is None:
             ego = self.config.ego_id
         if ego is None:
@@ -94,6 +92,12 @@ class Scenarios:
         else:
             start = _start(scenario, ego, start_frame)
         return scenario, ego, scenario.frames(start)
+
+    def index(self, rng: np.random.Generator, recording=None) -> int:
+        """The source of the next episode: the one named by reset option ``recording``, else drawn with ``rng``."""
+        if recording is not None:
+            return self._index_of(recording)
+        return int(rng.integers(len(self))) if len(self) > 1 else 0
 
     def _index_of(self, recording) -> int:
         if self.config.scenes is not None:
@@ -116,7 +120,10 @@ class Scenarios:
             latest = min(track.last_frame - 1, last - step)
             if is_vehicle(track) and track.last_frame - track.first_frame >= 2 and track.first_frame <= latest:
                 starts[int(track_id)] = (track.first_frame, latest if self.config.random_start else track.first_frame)
-        return self._checked(Scenario(f"recording {recording.meta.recording_id}", recording, starts, step, length))
+        first = recording.frame_range[0]
+        window_starts = (first, max(first, last - step) if self.config.random_start else first)
+        return self._checked(Scenario(f"recording {recording.meta.recording_id}", recording, starts, window_starts,
+                                      step, length))
 
     def _scene(self, path: Path) -> Scenario:
         meta, recording = load_scene(path)
@@ -128,7 +135,7 @@ class Scenarios:
             if is_vehicle(track) and track.first_frame <= first < track.last_frame and \
                     first + step <= recording.frame_range[1]:
                 starts[int(track_id)] = (first, first)
-        return self._checked(Scenario(f"scene {path.name}", recording, starts, step, length))
+        return self._checked(Scenario(f"scene {path.name}", recording, starts, (first, first), step, length))
 
     def _timing(self, recording: Recording) -> tuple[int, int]:
         rate = recording.meta.frame_rate

@@ -14,7 +14,8 @@ together for the horizon. Reward metrics of an outcome with lane transitions lt,
 speed fs (m/s), distance headway dh (m) and max environment force mef (N):
 
     r0 = e^(−|lt|) / (e^(−|lt|) + 1)          lane keeping (0.5 without a lane change, less with any)
-    r1 = min(dh / (n · max(fs, 0.1)), 1)      headway, n = 2 s ("two-second rule")
+    r1 = min(dh / (n · max(fs, 0.1)), 1)      headway, n = 2 s ("two-second rule"; the analysis uses 1 s,
+                                              ``AnalysisConfig.headway_time_s``)
     r2 = e^(0.05 (fs − v_lim))                fast, v_lim = 31.3 m/s
     r3 = e^(−0.05 fs)                         slow
     r4 = 1 if mef ≤ F_lim else 0              collision-free, F_lim = 1000 N (mef: max |F_env| or, with

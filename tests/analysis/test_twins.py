@@ -106,7 +106,7 @@ def test_the_batched_world_0_is_the_recorded_world(recording, actions):
     horizon = config.horizon_frames(recording.meta.frame_rate)
     timeline = RecordedTimeline(recording, 323, 323 + horizon, config=config.world, observed_ids=[1])
     alone = learn_profile(recording, 1, actions[1], 2, config=config.world, timeline=timeline,
-                          body_ids=[1, 3, 4], max_horizon=horizon, right_of_way=True)
+                          body_ids=[1, 3, 4], max_horizon=horizon, right_of_way=True, metrics=config.metrics)
     assert batched.profile.weights.tolist() == alone.profile.weights.tolist()
     assert batched.profile.bias == alone.profile.bias and batched.best_index == alone.best_index
 

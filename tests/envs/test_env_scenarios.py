@@ -8,17 +8,7 @@ import pytest
 
 import simcars.envs as envs
 from simcars.envs.env_data import scene_window
-from simcars.replay import ConfigError, builtin_scenes_dir, load_scene, write_highd
-from simcars.replay.synthetic import generate
-
-
-@pytest.fixture(scope="module")
-def data_dir(tmp_path_factory):
-    """Two short generated highD recordings, ids 3 and 4."""
-    folder = tmp_path_factory.mktemp("highd")
-    for recording_id, seed in ((3, 11), (4, 12)):
-        write_highd(generate("highd", 30.0, seed, recording_id=recording_id).recording, folder)
-    return folder
+from simcars.replay import ConfigError, builtin_scenes_dir, load_scene
 
 
 def episode(env, **reset) -> tuple[int, int, int]:
@@ -28,8 +18,8 @@ def episode(env, **reset) -> tuple[int, int, int]:
     return unwrapped.recording.meta.recording_id, unwrapped.ego_id, unwrapped.episode.frames.first
 
 
-def test_the_seed_draws_recording_ego_and_start_reproducibly(data_dir):
-    env = gym.make("SimCARS-highD-v0", data_dir=str(data_dir), recording="all", duration=4.0)
+def test_the_seed_draws_recording_ego_and_start_reproducibly(two_recordings):
+    env = gym.make("SimCARS-highD-v0", data_dir=str(two_recordings), recording="all", duration=4.0)
     drawn = [episode(env, seed=seed) for seed in range(12)]
     assert drawn == [episode(env, seed=seed) for seed in range(12)]
     assert {rec for rec, _, _ in drawn} == {3, 4}
@@ -37,12 +27,12 @@ def test_the_seed_draws_recording_ego_and_start_reproducibly(data_dir):
     for rec, ego, start in drawn:
         track = env.unwrapped.scenarios.scenario([3, 4].index(rec)).recording.track(ego)
         assert track.first_frame <= start < track.last_frame            # inside the ego's log, a frame left
-    listed = gym.make("SimCARS-highD-v0", data_dir=str(data_dir), recording=[4], duration=4.0)
+    listed = gym.make("SimCARS-highD-v0", data_dir=str(two_recordings), recording=[4], duration=4.0)
     assert {episode(listed, seed=seed)[0] for seed in range(4)} == {4}
 
 
-def test_reset_options_fix_the_draw_and_bad_ones_are_named(data_dir):
-    env = gym.make("SimCARS-highD-v0", data_dir=str(data_dir), recording=[3, 4], duration=4.0)
+def test_reset_options_fix_the_draw_and_bad_ones_are_named(two_recordings):
+    env = gym.make("SimCARS-highD-v0", data_dir=str(two_recordings), recording=[3, 4], duration=4.0)
     rec, ego, start = episode(env, seed=5)
     assert episode(env, seed=99, options={"recording": rec, "ego": ego, "start_frame": start}) == (rec, ego, start)
     track = env.unwrapped.recording.track(ego)
@@ -58,11 +48,11 @@ def test_reset_options_fix_the_draw_and_bad_ones_are_named(data_dir):
     with pytest.raises(ConfigError, match="unknown reset option"):
         env.reset(options={"scene": 1})
     with pytest.raises(ConfigError, match=r"no recording \[9\]"):
-        gym.make("SimCARS-highD-v0", data_dir=str(data_dir), recording=[3, 9])
+        gym.make("SimCARS-highD-v0", data_dir=str(two_recordings), recording=[3, 9])
 
 
-def test_without_random_start_an_episode_starts_at_the_ego_first_frame(data_dir):
-    env = gym.make("SimCARS-highD-v0", data_dir=str(data_dir), recording=3, random_start=False, duration=4.0)
+def test_without_random_start_an_episode_starts_at_the_ego_first_frame(two_recordings):
+    env = gym.make("SimCARS-highD-v0", data_dir=str(two_recordings), recording=3, random_start=False, duration=4.0)
     for seed in range(5):
         _, ego, start = episode(env, seed=seed)
         assert start == env.unwrapped.recording.track(ego).first_frame
@@ -86,6 +76,8 @@ def test_scenes_draw_a_scene_and_an_ego_among_its_agents():
         env.reset(options={"recording": 1})
 
 
-def test_the_parallel_env_plays_one_recording():
-    with pytest.raises(ConfigError, match="plays one recording"):
+def test_the_parallel_env_draws_episodes_only_with_slots():
+    with pytest.raises(ConfigError, match="give option max_agents"):
         envs.parallel_env(recording=[1])
+    with pytest.raises(ConfigError, match="give option max_agents"):
+        envs.parallel_env(scenes=str(builtin_scenes_dir()))

@@ -6,7 +6,9 @@ from __future__ import annotations
 import json
 from dataclasses import fields
 from pathlib import Path
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -16,7 +18,7 @@ from simcars.analysis.cli import main
 from simcars.analysis.config import AnalysisConfig
 from simcars.analysis.discovery import analyse_scene
 from simcars.analysis.runner import RUN_FILE, AnalysisRequest, RunSettings, ThresholdResult, load_task, run, scene_tasks
-from simcars.envs.world import ExtractionParams, WorldConfig
+from simcars.envs.world import ExtractionParams, WorldConfig, reward_features
 from simcars.replay import ConfigError
 from simcars.replay.builtin import builtin_scenes_dir
 
@@ -28,10 +30,10 @@ WORLD_SWITCHES = [f.name for f in fields(WorldConfig) if isinstance(getattr(Worl
 @given(st.sampled_from([AnalysisConfig(), AnalysisConfig.reference()]),
        st.dictionaries(st.sampled_from(SWITCHES), st.booleans()),
        st.dictionaries(st.sampled_from(WORLD_SWITCHES), st.booleans()),
-       st.one_of(st.none(), st.floats(0.04, 60.0)), st.floats(0.0, 5.0))
-def test_from_dict_reads_back_as_dict(base, switches, world, horizon, threshold):
+       st.one_of(st.none(), st.floats(0.04, 60.0)), st.floats(0.0, 5.0), st.floats(0.1, 5.0))
+def test_from_dict_reads_back_as_dict(base, switches, world, horizon, threshold, gap):
     config = base.replace(**switches, world=base.world.replace(**world), outcome_horizon_s=horizon,
-                          threshold=threshold)
+                          threshold=threshold, headway_time_s=gap)
     assert AnalysisConfig.from_dict(config.as_dict()) == config
     assert AnalysisConfig.from_dict(config.as_dict(), base=AnalysisConfig.reference()) == config
 
@@ -56,12 +58,23 @@ def test_from_dict_changes_only_the_keys_given_of_its_base():
     ({"twin": 1}, "twin must be a string, got 1"),
     ({"twin": "mirrored"}, "AnalysisConfig.twin must be one of"),
     ({"outcome_horizon_s": "never"}, 'outcome_horizon_s must be a number or "none", got \'never\''),
+    ({"headway_time_s": 0}, "AnalysisConfig.headway_time_s must be a number of seconds > 0, got 0.0"),
+    ({"headway_time_s": "2s"}, "headway_time_s must be a number, got '2s'"),
     ({"extraction": {"interval_s": -1}}, "ExtractionParams.interval_s must be > 0 s"),
 ])
 def test_from_dict_names_the_bad_key(options, message):
     with pytest.raises(ConfigError) as error:
         AnalysisConfig.from_dict(options)
     assert message in str(error.value)
+
+
+def test_the_headway_metric_counts_a_gap_as_safe_from_the_analysis_gap():
+    outcome = SimpleNamespace(lane_transitions=np.zeros(3), final_speed=np.full(3, 20.0),
+                              dist_headway=np.array([10.0, 20.0, 40.0]), max_env_force=np.zeros(3))
+    default, reference = AnalysisConfig(), AnalysisConfig.reference()
+    assert reward_features(outcome, default.metrics)[:, 1].tolist() == [0.5, 1.0, 1.0]          # 0.5 s, 1 s, 2 s
+    assert reward_features(outcome, reference.metrics)[:, 1].tolist() == [0.25, 0.5, 1.0]       # the 2 s rule
+    assert reward_features(outcome, default.replace(headway_time_s=0.5).metrics)[:, 1].tolist() == [1.0] * 3
 
 
 def test_from_toml_reads_tables_and_names_the_file(tmp_path):
