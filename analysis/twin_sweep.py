@@ -10,7 +10,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from simcars.envs.world import (
+    GAP_DECEL,
     GAP_RANGE,
+    GAP_REACTION,
+    GAP_STANDSTILL,
     Candidates,
     Outcome,
     Plan,
@@ -18,12 +21,12 @@ from simcars.envs.world import (
     boxes_overlap,
     planning_candidates,
     reward_features,
-    safe_speed,
     tracks_in_window,
 )
 from simcars.replay import ConfigError, Recording
 
 from .config import AnalysisConfig
+from .forking import gap_pairs, near_pairs
 from .twin_pairs import AffectedAction, CausingAction, recorded_followers
 
 __all__ = ["FORK_SLACK", "GAP_FORK_SLACK", "TwinSweep"]
@@ -179,14 +182,9 @@ class TwinSweep:
     def _forking(self, job: _Job) -> np.ndarray:
         """(W − 1, K) pairs of ``job`` not yet forked whose A is within reach of C (simulated or recorded) now."""
         s = self.world.state
-        a = self.world.column(job.affected.agent_id)
         c = np.array([self.world.column(i) for i in job.cause_ids], dtype=np.int64)
-        ax, ay = s.px[job.base, a], s.py[job.base, a]                                         # (K,)
-        cx, cy = s.px[job.carriers, c][:, None], s.py[job.carriers, c][:, None]              # (W − 1, 1)
-        near_simulated = ((ax - cx) ** 2 + (ay - cy) ** 2 <= job.reach2) & (s.present[job.carriers, c] == 1)[:, None]
-        rx, ry = s.px[job.base][:, c].T, s.py[job.base][:, c].T                                # (W − 1, K)
-        near_recorded = ((ax - rx) ** 2 + (ay - ry) ** 2 <= job.reach2) & (s.present[job.base][:, c].T == 1)
-        return job.pending & (near_simulated | near_recorded)
+        return near_pairs(s.px, s.py, s.present, job.base, job.carriers, self.world.column(job.affected.agent_id), c,
+                          job.reach2[:, 0], job.pending)
 
     def _gap_forking(self, job: _Job) -> np.ndarray:
         """(W − 1, K) pairs of ``job`` not yet forked whose C keeps a gap and would now slow for A's candidate: C's
@@ -194,24 +192,15 @@ class TwinSweep:
         absent (``controller`` "Gap keeping": the goal is the minimum over the bodies ahead, so a larger safe speed
         changes nothing). A small slack makes the test conservative."""
         s = self.world.state
-        keeping = s.keeps_gap[job.carriers, [self.world.column(i) for i in job.cause_ids]] == 1
+        c = np.array([self.world.column(i) for i in job.cause_ids], dtype=np.int64)
+        keeping = s.keeps_gap[job.carriers, c] == 1
         if not keeping.any():
             return np.zeros_like(job.pending)
-        a = self.world.column(job.affected.agent_id)
-        c = np.array([self.world.column(i) for i in job.cause_ids], dtype=np.int64)
-        limit = self.world.gap_speed_limits(job.carriers, c)
-        goal = np.minimum(s.speed_goal[job.carriers, c], limit)[:, None]                       # (W − 1, 1)
-        cx, cy = s.px[job.carriers, c][:, None], s.py[job.carriers, c][:, None]
-        cos_c, sin_c = s.cos_h[job.carriers, c][:, None], s.sin_h[job.carriers, c][:, None]
-        dx, dy = s.px[job.base, a] - cx, s.py[job.base, a] - cy                                # (W − 1, K)
-        along = cos_c * dx + sin_c * dy
+        goal = np.minimum(s.speed_goal[job.carriers, c], self.world.gap_speed_limits(job.carriers, c))
         g = self.world.geometry
-        width = g.half_width[a] + g.half_width[c][:, None]
-        ahead = (along > 0.0) & (along <= GAP_RANGE) & (dx * dx + dy * dy < along * along + width * width)
-        ahead &= (s.present[job.base, a] == 1) & (s.present[job.carriers, c] == 1)[:, None]
-        leader_speed = s.vx[job.base, a] * cos_c + s.vy[job.base, a] * sin_c
-        safe = safe_speed(along - g.half_length[a] - g.half_length[c][:, None], leader_speed)
-        return job.pending & keeping[:, None] & ahead & (safe < goal + GAP_FORK_SLACK)
+        return gap_pairs(s.px, s.py, s.vx, s.vy, s.cos_h, s.sin_h, s.present, g.half_length, g.half_width, job.base,
+                         job.carriers, self.world.column(job.affected.agent_id), c, goal, keeping, job.pending,
+                         GAP_RANGE, GAP_DECEL, GAP_REACTION, GAP_STANDSTILL, GAP_FORK_SLACK)
 
     def _fork(self, job: _Job, pairs: np.ndarray, source: World, base: np.ndarray, carriers: np.ndarray) -> World:
         """The worlds of ``pairs``: world 0's candidate k with C's state from carrier w (rows of ``source``)."""

@@ -21,11 +21,15 @@ def add_parser(commands) -> None:
                     "agent with a replay, idm or reactive background) next to highway-env's highway-fast-v0. "
                     "analysis: "
                     "wall and CPU seconds of the causal analysis per built-in convoy scene on one core, with the "
-                    "breakdown (extraction, learning, twin worlds), the median and the work done. all: every one.")
+                    "breakdown (extraction, learning, twin worlds), the median and the work done (--profile: "
+                    "instead, where the time goes: compiled kernels, numpy and Python per module, under cProfile). "
+                    "all: every one.")
     bench.add_argument("target", choices=["world", "env", "io", "analysis", "all"], help="what to measure")
     bench.add_argument("--minutes", type=float, default=17.0, help="recording length for io (default 17)")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--out", default=None, help="also save the figures as JSON here")
+    bench.add_argument("--profile", action="store_true",
+                       help="analysis only: profile the built-in scenes' analysis instead of timing it")
     bench.set_defaults(run=run)
 
 
@@ -38,9 +42,16 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.minutes > 0:
         raise ConfigError(f"--minutes must be positive, got {args.minutes}")
+    if args.profile and args.target != "analysis":
+        raise ConfigError(f"--profile applies to 'simcars bench analysis' only, not to {args.target!r}")
     targets = ["io", "world", "env", "analysis"] if args.target == "all" else [args.target]
     result = {}
-    if "analysis" in targets:
+    if args.profile:
+        from simcars.analysis.bench.profile import format_profile, profile_analysis
+
+        result["analysis_profile"] = profile_analysis()
+        print(format_profile(result["analysis_profile"]))
+    elif "analysis" in targets:
         result["analysis"] = bench_analysis()
         print(format_bench_analysis(result["analysis"]))
     if "env" in targets:

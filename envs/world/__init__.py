@@ -17,7 +17,16 @@ This face is what the layers above import; the modules behind it are free to cha
 """
 
 from .contacts import boxes_overlap
-from .controller import GAP_RANGE, MAX_STEER, MAX_TORQUE, SPEED_HORIZON_MIN, safe_speed
+from .controller import (
+    GAP_DECEL,
+    GAP_RANGE,
+    GAP_REACTION,
+    GAP_STANDSTILL,
+    MAX_STEER,
+    MAX_TORQUE,
+    SPEED_HORIZON_MIN,
+    safe_speed,
+)
 from .extraction import ExtractionParams, TimedAction, extract_actions, extract_all, recorded_speed
 from .following import lane_neighbours
 from .kernels import nearest_neighbours
@@ -43,7 +52,8 @@ from .state import INT, REAL, Action, BodyMode, Outcome, WorldState
 from .world import World
 from .world_config import WorldConfig
 
-__all__ = ["Action", "BodyMode", "Candidates", "ExtractionParams", "GAP_RANGE", "INT", "LaneIndex", "MAX_STEER",
+__all__ = ["Action", "BodyMode", "Candidates", "ExtractionParams", "GAP_DECEL", "GAP_RANGE", "GAP_REACTION",
+           "GAP_STANDSTILL", "INT", "LaneIndex", "MAX_STEER",
            "MAX_TORQUE", "METRICS", "MIN_HEADWAY_SPEED", "Outcome", "Plan", "REAL", "RecordedOutputs",
            "RewardProfile", "SPEED_GOALS", "SPEED_HORIZON_MIN", "TimedAction", "World", "WorldConfig", "WorldState",
            "boxes_overlap", "candidate_grid", "extract_actions", "extract_all", "first_best", "lane_neighbours",

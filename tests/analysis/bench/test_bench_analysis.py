@@ -19,3 +19,23 @@ def test_bench_analysis_reports_the_analysis_it_timed():
     assert figures["median_s"] == row["seconds"] > 0
     text = format_bench_analysis(figures)
     assert path.name in text and "median" in text
+
+
+def test_the_profile_splits_own_time_into_kernels_numpy_and_python_and_restores_the_kernels():
+    from numba.core.registry import CPUDispatcher
+
+    from simcars.analysis import twin_sweep
+    from simcars.analysis.bench.profile import format_profile, profile_analysis
+    from simcars.envs.world import forces, kernels
+
+    path = sorted(builtin_scenes_dir().glob("scene-*.json"))[1]
+    figures = profile_analysis([path])
+    assert figures["scenes"] == 1 and set(figures["parts_s"]) == {"kernels", "numpy", "python"}
+    assert {"advance", "entry_contact_pairs", "near_pairs"} <= set(figures["kernels_s"])      # every module's
+    assert {"simcars.envs.world.stepping", "simcars.analysis.twin_sweep"} <= set(figures["python_s"])
+    assert all(seconds >= 0 for seconds in figures["kernels_s"].values())
+    assert set(figures["phases_s"]) == {"extraction", "learning", "twin_worlds"}
+    assert all(isinstance(kernel, CPUDispatcher) for kernel in (forces.entry_contact_pairs, kernels.advance,
+                                                                twin_sweep.near_pairs))
+    text = format_profile(figures)
+    assert "compiled kernels" in text and "largest Python functions" in text
