@@ -437,3 +437,43 @@ def gap_speed_limits(worlds, bodies, px, py, cos_h, sin_h, vx, vy, present, half
                 best = _minimum(speed, best)
         limit[m] = best
     return limit
+
+
+@_jit
+def load_recorded(real, ints, following_log, values, present, kinematics, kinematics_from, accelerations,
+                  accelerations_from, controls, present_field, with_accelerations):
+    """The entries (b, n) where ``following_log`` (B, N) take their recorded state, in place: the ``real`` (R, B, N)
+    fields ``kinematics`` (and ``accelerations`` when ``with_accelerations``) from rows ``kinematics_from``
+    (``accelerations_from``) of ``values`` (F, N), the ``controls`` fields NaN, and the ``ints`` (I, B, N) field
+    ``present_field`` from ``present`` (N,) bool."""
+    for b in range(following_log.shape[0]):
+        for n in range(following_log.shape[1]):
+            if not following_log[b, n]:
+                continue
+            for m in range(len(kinematics)):
+                real[kinematics[m], b, n] = values[kinematics_from[m], n]
+            if with_accelerations:
+                for m in range(len(accelerations)):
+                    real[accelerations[m], b, n] = values[accelerations_from[m], n]
+            for m in range(len(controls)):
+                real[controls[m], b, n] = np.nan
+            ints[present_field, b, n] = 1 if present[n] else 0
+
+
+@_jit
+def accumulate_outcomes(real, ints, transition, frame, last_lt, cum_lt, outcome_start, fx, fy, fault_force,
+                        max_force, max_fault_force):
+    """The outcome accumulators at ``frame`` (in place): ``ints[last_lt]`` = ``transition`` (B, N) everywhere; from
+    the outcome start on (``ints[outcome_start]`` ≤ frame) ``ints[cum_lt]`` adds it, and after it (<) the maxima
+    ``real[max_force]`` of |(fx, fy)| and ``real[max_fault_force]`` of ``real[fault_force]`` (numpy's NaN rule)."""
+    for b in range(transition.shape[0]):
+        for n in range(transition.shape[1]):
+            t = transition[b, n]
+            ints[last_lt, b, n] = t
+            start = ints[outcome_start, b, n]
+            if frame >= start:
+                ints[cum_lt, b, n] += t
+            if frame > start:
+                force = np.hypot(real[fx, b, n], real[fy, b, n])
+                real[max_force, b, n] = _maximum(real[max_force, b, n], force)
+                real[max_fault_force, b, n] = _maximum(real[max_fault_force, b, n], real[fault_force, b, n])

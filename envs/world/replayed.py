@@ -10,7 +10,7 @@ at a cost per world that does not grow with the number of recorded bodies (``Wor
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,7 +45,8 @@ class ReplayedFrame:
 
 @dataclass(frozen=True, eq=False)
 class ReplayedBodies:
-    """The recorded states of the replayed bodies over a World's window and their constants (read-only)."""
+    """The recorded states of the replayed bodies over a World's window and their constants (read-only; ``at``
+    keeps the frame it last gave, which a World step asks for several times)."""
 
     body_ids: np.ndarray
     recorded: RecordedStates
@@ -55,6 +56,7 @@ class ReplayedBodies:
     half_width: np.ndarray
     half_diagonal: np.ndarray
     mass: np.ndarray
+    _last: dict[int, ReplayedFrame] = field(default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, recording: Recording, tracks: Sequence[Track], first_frame: int, last_frame: int,
@@ -72,7 +74,9 @@ class ReplayedBodies:
                    params.mass)
 
     def at(self, frame: int) -> ReplayedFrame:
-        """The bodies present at ``frame`` (none outside the window)."""
+        """The bodies present at ``frame`` (none outside the window; read-only arrays)."""
+        if frame in self._last:
+            return self._last[frame]
         row = self.recorded.row(frame)
         if row is None:
             keep = np.zeros(0, dtype=np.int64)
@@ -80,7 +84,12 @@ class ReplayedBodies:
         else:
             keep = np.flatnonzero(self.recorded.present[row])
         values = self.recorded.values[:, row, keep]
-        return ReplayedFrame(px=values[0], py=values[1], vx=values[3], vy=values[4], cos_h=self.cos_h[row, keep],
-                             sin_h=self.sin_h[row, keep], moving=self.recorded.velocity_valid[row, keep],
-                             half_length=self.half_length[keep], half_width=self.half_width[keep],
-                             half_diagonal=self.half_diagonal[keep], mass=self.mass[keep])
+        fields = dict(px=values[0], py=values[1], vx=values[3], vy=values[4], cos_h=self.cos_h[row, keep],
+                      sin_h=self.sin_h[row, keep], moving=self.recorded.velocity_valid[row, keep],
+                      half_length=self.half_length[keep], half_width=self.half_width[keep],
+                      half_diagonal=self.half_diagonal[keep], mass=self.mass[keep])
+        for array in fields.values():
+            array.setflags(write=False)                   # shared by every caller of this frame
+        self._last.clear()
+        self._last[frame] = ReplayedFrame(**fields)
+        return self._last[frame]

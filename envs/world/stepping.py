@@ -72,6 +72,13 @@ from .indices import (
 )
 from .state import Outcome, WorldState
 
+#: Field rows of the recorded state's copy (``_load_recorded``), as the kernel takes them.
+_KINEMATIC_ROWS = np.arange(_KINEMATICS.start, _KINEMATICS.stop)
+_ACCELERATION_ROWS = np.arange(_ACCELERATIONS.start, _ACCELERATIONS.stop)
+_CONTROL_ROWS = np.arange(_CONTROLS.start, _CONTROLS.stop)
+_KINEMATICS_FROM = np.array(_KINEMATICS_FROM_RECORD, dtype=np.int64)
+_ACCELERATIONS_FROM = np.array(_ACCELERATIONS_FROM_RECORD, dtype=np.int64)
+
 if TYPE_CHECKING:
     from .forces import BodyGeometry
     from .lanes import LaneIndex
@@ -222,18 +229,12 @@ class Stepping:
         if row is None:
             values = np.zeros((self.recorded.values.shape[0], self.num_bodies))
             present = np.zeros(self.num_bodies, dtype=bool)
-            accel_row = None
         else:
             values = self.recorded.values[:, row]
             present = self.recorded.present[row]
-            accel_row = row
-        mask = following_log[None]
-        np.copyto(r[_KINEMATICS], values[_KINEMATICS_FROM_RECORD][:, None], where=mask)
-        if accel_row is not None:
-            # the recorded accelerations at ``frame`` are what the log applies from there (reporting only)
-            np.copyto(r[_ACCELERATIONS], values[_ACCELERATIONS_FROM_RECORD][:, None], where=mask)
-        np.copyto(r[_CONTROLS], np.nan, where=mask)
-        np.copyto(it[_PRESENT], present.astype(np.int64), where=following_log)
+        # the recorded accelerations at ``frame`` are what the log applies from there (reporting only)
+        kernels.load_recorded(r, it, following_log, values, present, _KINEMATIC_ROWS, _KINEMATICS_FROM,
+                              _ACCELERATION_ROWS, _ACCELERATIONS_FROM, _CONTROL_ROWS, _PRESENT, row is not None)
 
     def _update_environment(self, simulated: np.ndarray) -> None:
         """Heading cos/sin, presence, environment force/torque and headway at the current frame."""
@@ -274,9 +275,4 @@ class Stepping:
         now = self.lane_index.contains(r[_PX], r[_PY]) & (it[_PRESENT] == 1)
         transition = self.lane_index.transitions(s.lanes.transpose(2, 0, 1), now)
         s.lanes = now.transpose(1, 2, 0)              # (B, N, L) view of the lane-major array: no copy
-        it[_LASTLT] = transition
-        it[_CUMLT] += np.where(frame >= it[_OSTART], transition, 0)
-        force = np.hypot(r[_FX], r[_FY])
-        after_start = frame > it[_OSTART]
-        r[_MAXEF] = np.where(after_start, np.maximum(r[_MAXEF], force), r[_MAXEF])
-        r[_MAXFF] = np.where(after_start, np.maximum(r[_MAXFF], r[_FF]), r[_MAXFF])
+        kernels.accumulate_outcomes(r, it, transition, frame, _LASTLT, _CUMLT, _OSTART, _FX, _FY, _FF, _MAXEF, _MAXFF)

@@ -290,3 +290,45 @@ def test_state_arrays_stay_contiguous_for_the_kernels():
     for derived in (world.clone(3).select([2, 0]), world.graft([0, 0], world, [0, 0], world.body_ids[:2]),
                     world.subset(world.body_ids[::2])):
         assert derived.state.real.flags.c_contiguous and derived.state.ints.flags.c_contiguous
+
+
+def test_load_recorded_equals_the_masked_copies():
+    rng = np.random.default_rng(5)
+    real, ints = rng.normal(size=(8, 4, 6)), rng.integers(0, 3, size=(3, 4, 6))
+    follow = rng.random((4, 6)) < 0.5
+    values, present = rng.normal(size=(5, 6)), rng.random(6) < 0.5
+    values[0, :3] = SPECIAL[4:7]
+    kinematics, kinematics_from = np.array([0, 1, 2]), np.array([4, 0, 2])
+    accelerations, accelerations_from, controls = np.array([3, 4]), np.array([1, 3]), np.array([6, 7])
+    for with_accelerations in (True, False):
+        expected_real, expected_ints = real.copy(), ints.copy()
+        np.copyto(expected_real[0:3], values[kinematics_from][:, None], where=follow[None])     # views, as the
+        if with_accelerations:                                                                  # World's slices
+            np.copyto(expected_real[3:5], values[accelerations_from][:, None], where=follow[None])
+        np.copyto(expected_real[6:8], np.nan, where=follow[None])
+        np.copyto(expected_ints[1], present.astype(np.int64), where=follow)
+        ours_real, ours_ints = real.copy(), ints.copy()
+        kernels.load_recorded(ours_real, ours_ints, follow, values, present, kinematics, kinematics_from,
+                              accelerations, accelerations_from, controls, 1, with_accelerations)
+        assert_identical(ours_real, expected_real)
+        np.testing.assert_array_equal(ours_ints, expected_ints)
+
+
+def test_accumulate_outcomes_equals_the_masked_maxima():
+    rng = np.random.default_rng(6)
+    real, ints = rng.normal(0, 2e3, size=(6, 5, 7)), np.zeros((4, 5, 7), dtype=np.int64)
+    real[0, 0, :] = SPECIAL[3:]
+    real[2, 1, :] = SPECIAL[:7]
+    real[4, 2, :] = SPECIAL[2:9]
+    ints[2] = rng.integers(98, 103, size=(5, 7))                          # the outcome starts around frame 100
+    ints[1] = rng.integers(-3, 3, size=(5, 7))
+    transition = rng.integers(-1, 2, size=(5, 7))
+    expected_real, expected_ints = real.copy(), ints.copy()
+    expected_ints[0] = transition
+    expected_ints[1] += np.where(100 >= ints[2], transition, 0)
+    after = 100 > ints[2]
+    expected_real[3] = np.where(after, np.maximum(real[3], np.hypot(real[0], real[1])), real[3])
+    expected_real[5] = np.where(after, np.maximum(real[5], real[4]), real[5])
+    kernels.accumulate_outcomes(real, ints, transition, 100, 0, 1, 2, 0, 1, 4, 3, 5)
+    assert_identical(real, expected_real)
+    np.testing.assert_array_equal(ints, expected_ints)
