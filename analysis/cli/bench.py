@@ -23,9 +23,12 @@ def add_parser(commands) -> None:
                     "wall and CPU seconds of the causal analysis per built-in convoy scene on one core, with the "
                     "breakdown (extraction, learning, twin worlds), the median and the work done (--profile: "
                     "instead, where the time goes: compiled kernels, numpy and Python per module, under cProfile). "
-                    "all: every one.")
-    bench.add_argument("target", choices=["world", "env", "io", "analysis", "all"], help="what to measure")
+                    "dense: core-seconds per tested pair of a whole generated highD recording analysed with every "
+                    "vehicle an agent, the default traffic against dense close-following traffic (ratio). all: every "
+                    "one.")
+    bench.add_argument("target", choices=["world", "env", "io", "analysis", "dense", "all"], help="what to measure")
     bench.add_argument("--minutes", type=float, default=17.0, help="recording length for io (default 17)")
+    bench.add_argument("--seconds", type=float, default=20.0, help="recording length for dense (default 20)")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--out", default=None, help="also save the figures as JSON here")
     bench.add_argument("--profile", action="store_true",
@@ -42,9 +45,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.minutes > 0:
         raise ConfigError(f"--minutes must be positive, got {args.minutes}")
+    if not args.seconds > 0:
+        raise ConfigError(f"--seconds must be positive, got {args.seconds}")
     if args.profile and args.target != "analysis":
         raise ConfigError(f"--profile applies to 'simcars bench analysis' only, not to {args.target!r}")
-    targets = ["io", "world", "env", "analysis"] if args.target == "all" else [args.target]
+    targets = ["io", "world", "env", "analysis", "dense"] if args.target == "all" else [args.target]
     result = {}
     if args.profile:
         from simcars.analysis.bench.profile import format_profile, profile_analysis
@@ -60,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
     if "world" in targets:
         result["world"] = bench_world()
         print(format_bench_world(result["world"]))
+    if "dense" in targets:
+        from simcars.analysis.bench.dense import bench_dense, format_bench_dense
+
+        result["dense"] = bench_dense(seconds=args.seconds, seed=args.seed)
+        print(format_bench_dense(result["dense"]))
     if "io" in targets:
         result["io"] = bench_io(minutes=args.minutes, seed=args.seed)
         print(json.dumps({"io": result["io"]}, indent=2))

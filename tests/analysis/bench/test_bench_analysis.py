@@ -39,3 +39,15 @@ def test_the_profile_splits_own_time_into_kernels_numpy_and_python_and_restores_
                                                                 twin_sweep.near_pairs))
     text = format_profile(figures)
     assert "compiled kernels" in text and "largest Python functions" in text
+
+
+def test_the_dense_traffic_bench_reports_both_traffics_and_their_ratio():
+    from simcars.analysis.bench.dense import bench_dense, format_bench_dense
+
+    figures = bench_dense(seconds=3.0, seed=1)
+    default, dense = figures["default"], figures["dense"]
+    assert dense["mean_on_road"] > default["mean_on_road"] and dense["median_time_gap_s"] < default["median_time_gap_s"]
+    for row in (default, dense):
+        assert row["pairs"] > 0 and row["cpu_s_per_pair"] == row["cpu_s"] / row["pairs"]
+    assert figures["ratio_per_pair"] == dense["cpu_s_per_pair"] / default["cpu_s_per_pair"]
+    assert "dense / default per pair" in format_bench_dense(figures)

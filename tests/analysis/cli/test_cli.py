@@ -31,6 +31,7 @@ def test_scenes_series_option_writes_the_baseline_csv(tmp_path):
     (["generate", "--dataset", "highd", "--seconds", "-5", "--out", "x"], "seconds"),
     (["bench", "io", "--minutes", "0"], "--minutes must be positive"),
     (["bench", "world", "--profile"], "--profile applies to 'simcars bench analysis' only"),
+    (["bench", "dense", "--seconds", "0"], "--seconds must be positive"),
 ])
 def test_bad_input_is_one_error_line(tmp_path, capsys, argv, message):
     argv = [str(tmp_path / a) if a == "x" else a for a in argv]
