@@ -13,7 +13,7 @@ a scene starts at its agents' common window. The episode runs ``duration`` s fro
 frame), to the recording's end at most. Its agents are the vehicles of ``agents`` (a scene: the scene's agents) that
 can enter it (``env_data.agent_candidates``), the first N by first recorded frame (then track id) filling the slots in
 that order; the others drive as background. Reset options ``recording`` and ``start_frame`` fix the draws. A draw
-whose window has no vehicle that can be an agent is drawn again (at most ``MAX_DRAWS`` times).
+whose window has no vehicle that can be an agent is drawn again (at most ``MAX_DRAWS`` times, when draws can differ).
 """
 
 from __future__ import annotations
@@ -105,10 +105,15 @@ class ParallelEpisodes:
             ids = self._slots(scenario.recording, frames, agents)
             if ids:
                 return Episode(scenario.recording, frames, ids)
-            if start_frame is not None or self.config.window is not None:
+            if start_frame is not None or self.config.window is not None or not self._varies(scenario):
                 break
         raise ConfigError(f"no vehicle can be an agent in the drawn episode ({scenario.label}, frames "
                           f"{frames.first}..{frames.last})")
+
+    def _varies(self, scenario) -> bool:
+        """Whether another draw can give another episode (several sources, or several start frames)."""
+        lo, hi = scenario.window_starts
+        return len(self._scenarios) > 1 or hi > lo
 
     @staticmethod
     def _start(scenario, rng: np.random.Generator, start_frame) -> int:

@@ -10,7 +10,8 @@ from pettingzoo.test import parallel_api_test
 
 import simcars.envs as envs
 from simcars.envs.env_data import scene_window
-from simcars.replay import ConfigError, builtin_scenes_dir, load_scene
+from simcars.replay import ConfigError, Recording, RecordingMeta, Track, builtin_scenes_dir, load_scene
+from simcars.replay.highd_map import highd_road_map
 
 SLOTS = ["agent_0", "agent_1", "agent_2", "agent_3"]
 
@@ -107,3 +108,23 @@ def test_drawn_episodes_pass_the_api_test_and_run_under_supersuit(two_recordings
         assert observations.shape[0] == rewards.shape[0] == 4
         episodes.add(tuple(info.get("track_id") for info in infos))
     assert len(episodes) >= 3                                 # each end resets into a newly drawn episode
+
+
+def test_windows_without_a_vehicle_are_drawn_again_and_a_fixed_one_is_refused():
+    """One car in frames 1..60, another in 150..249: one-second windows starting in between hold no vehicle."""
+    road = highd_road_map((7.5, 11.25, 15.0, 18.75), (20.25, 24.75, 28.5, 32.25), x_range=(-100.0, 900.0))
+    tracks = []
+    for track_id, first, frames in ((1, 1, 60), (2, 150, 100)):
+        t = np.arange(frames) * 0.04
+        tracks.append(Track(id=track_id, frames=np.arange(first, first + frames),
+                            position=np.column_stack([20.0 * t, np.full(frames, -26.6)]), heading=np.zeros(frames),
+                            velocity=np.tile([20.0, 0.0], (frames, 1)), acceleration=np.zeros((frames, 2)),
+                            length=4.5, width=1.9, vehicle_class="car", driving_direction=2,
+                            lane_ids=np.full(frames, 7)))
+    recording = Recording(RecordingMeta("highd", 1, frame_rate=25.0, first_frame=1), tracks, road)
+    env = envs.parallel_env(recording=recording, agent_mode="replay", max_agents=1, duration=1.0)
+    for seed in range(20):
+        _, first, ids = episode(env, seed=seed)
+        assert ids and not 65 <= first <= 115                  # never a window between the two cars
+    with pytest.raises(ConfigError, match="no vehicle can be an agent in the drawn episode"):
+        env.reset(options={"start_frame": 90})
