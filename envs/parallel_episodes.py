@@ -29,7 +29,6 @@ from .env_data import (
     EpisodeFrames,
     agent_candidates,
     load_scene_agents,
-    recording_choices,
     resolve_recording,
     scene_window,
 )
@@ -68,6 +67,9 @@ class ParallelEpisodes:
         else:
             self._check_drawn(config)
             self._scenarios = Scenarios(config)
+            if config.window is not None and (config.scenes is not None or len(self._scenarios) > 1):
+                raise ConfigError("option 'window' names the frames of one recording; it cannot be used with "
+                                  "'scenes' or several recordings")
             self.first = self.draw(np.random.default_rng(0))           # the options checked by one draw
 
     @staticmethod
@@ -80,10 +82,6 @@ class ParallelEpisodes:
                               "'scenes' (a folder) to draw scenes")
         if config.scenes is not None and config.agents not in ("all", "scene"):
             raise ConfigError("with option 'scenes' the agents are each scene's agents; leave option 'agents' at 'all'")
-        if config.window is not None and (config.scenes is not None or len(
-                recording_choices(config.dataset, config.data_dir, config.recording)) > 1):
-            raise ConfigError("option 'window' names the frames of one recording; it cannot be used with 'scenes' or "
-                              "several recordings")
 
     def draw(self, rng: np.random.Generator, recording=None, start_frame=None) -> Episode:
         """The next episode (module docstring): the fixed one, or one drawn with ``rng``; ``recording`` and

@@ -56,7 +56,7 @@ class ReplayedBodies:
     half_width: np.ndarray
     half_diagonal: np.ndarray
     mass: np.ndarray
-    _last: dict[int, ReplayedFrame] = field(default_factory=dict, repr=False)
+    _last: dict[int, ReplayedFrame] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def of(cls, recording: Recording, tracks: Sequence[Track], first_frame: int, last_frame: int,
