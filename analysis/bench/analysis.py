@@ -4,8 +4,8 @@ Default scenes: the built-in convoy scenes (``simcars.replay.builtin.builtin_sce
 ``scene-*.json`` with the trimmed ``<stem>-*.csv.gz`` beside them, 7 scene agents and ~70 bodies each). Loading
 is not timed (as the published ``time_elapsed_in_microseconds``). Per scene: the breakdown of
 ``SceneAnalysis.timing`` (extraction, learning, twin worlds, total) and the work counts of ``SceneAnalysis.stats``;
-over scenes: median and mean of the totals. Issue 5's target is a median ≤ 1 s per built-in scene; the reference
-needs ~146 s per real highD scene (published figure, not run here: there is no baseline to run side by side).
+over scenes: median and mean of the totals. The target is a median ≤ 0.2 s per built-in scene; the reference needs
+~146 s per real highD scene (published figure, not run here: there is no baseline to run side by side).
 
 Where the time goes: a scene is 7–12 affected actions and 0.3–0.8 M candidate world-steps (worlds × candidates ×
 horizon frames), of which ``twins.TwinSweep`` simulates ~40 % (the twin worlds' candidates fork from world 0's only
@@ -31,7 +31,7 @@ def bench_analysis(scene_paths: Iterable[str | Path] | None = None, config: Anal
 
     Returns {"scenes": [{"scene", "agents", "bodies", "seconds" (wall, best of the repeats), "cpu_seconds" (CPU time
     of this process for that run: robust when other work shares the core), "breakdown" (wall seconds), "stats",
-    "links"}...], "median_s", "mean_s", "median_cpu_s", "target_median_s": 1.0, "config"}."""
+    "links"}...], "median_s", "mean_s", "median_cpu_s", "target_median_s": 0.2, "config"}."""
     if scene_paths is None:
         from simcars.replay import builtin_scenes_dir
         scene_paths = sorted(builtin_scenes_dir().glob("scene-*.json"))
@@ -55,7 +55,7 @@ def bench_analysis(scene_paths: Iterable[str | Path] | None = None, config: Anal
     cpu_times = [row["cpu_seconds"] for row in rows]
     return {"scenes": rows, "median_s": statistics.median(totals) if totals else None,
             "mean_s": statistics.fmean(totals) if totals else None,
-            "median_cpu_s": statistics.median(cpu_times) if cpu_times else None, "target_median_s": 1.0,
+            "median_cpu_s": statistics.median(cpu_times) if cpu_times else None, "target_median_s": 0.2,
             "config": config.as_dict()}
 
 

@@ -1,9 +1,9 @@
 """``bench_world``: speed of the SCM world (``simcars.envs.World``) against highway-env's road simulation.
 
 Measured on one core, in one run:
-(a) one world with 40 bodies, all controlled: body-steps/s (target ≥ 100,000);
-(b) 512 worlds × 8 bodies, all controlled: body-steps/s (target ≥ 2,000,000);
-(c) ``clone()`` of a 40-body world: µs per clone (target ≤ 50 µs);
+(a) one world with 40 bodies, all controlled: body-steps/s (target ≥ 2,000,000);
+(b) 512 worlds × 8 bodies, all controlled: body-steps/s (target ≥ 20,000,000);
+(c) ``clone()`` of a 40-body world: µs per clone (target ≤ 5 µs);
 (d) highway-env's ``road.act(); road.step(dt)`` with the same number of vehicles as (a), vehicle-steps/s, and the
     ratios (a)/(d) and (b)/(d). Skipped (reported as None) when highway-env is not installed.
 
@@ -133,10 +133,10 @@ def format_bench_world(figures: dict) -> str:
 
     lines = [
         f"single world, {figures['single_world_bodies']} controlled bodies: "
-        f"{num(figures['single_world_body_steps_per_s'])} body-steps/s (target >= 100,000)",
+        f"{num(figures['single_world_body_steps_per_s'])} body-steps/s (target >= 2,000,000)",
         f"{figures['batch_worlds']} worlds x {figures['batch_bodies']} bodies: "
-        f"{num(figures['batch_body_steps_per_s'])} body-steps/s (target >= 2,000,000)",
-        f"clone() of a {figures['clone_bodies']}-body world: {figures['clone_us']:.1f} us (target <= 50 us)",
+        f"{num(figures['batch_body_steps_per_s'])} body-steps/s (target >= 20,000,000)",
+        f"clone() of a {figures['clone_bodies']}-body world: {figures['clone_us']:.1f} us (target <= 5 us)",
         f"highway-env road, {figures['highway_env_vehicles'] or 'no'} vehicles: "
         f"{num(figures['highway_env_vehicle_steps_per_s'])} vehicle-steps/s",
     ]

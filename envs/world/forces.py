@@ -124,7 +124,7 @@ def entry_forces(px, py, vx, vy, cos_h, sin_h, present, velocity_known, worlds, 
 
 
 #: Slack (m) of the replayed bodies' sweep, so that rounding never drops a pair the exact test would keep.
-_SWEEP_SLACK = 1e-6
+SWEEP_SLACK = 1e-6
 
 
 def _replayed_pairs(px, py, cos_h, sin_h, vx, vy, mine, worlds, bodies, geometry, replayed: ReplayedFrame):
@@ -134,7 +134,7 @@ def _replayed_pairs(px, py, cos_h, sin_h, vx, vy, mine, worlds, bodies, geometry
     and 2 (``kernels.replayed_contact_pairs``)."""
     g, r = geometry, replayed
     order = np.argsort(r.px, kind="stable")
-    window = g.half_diagonal.max() + r.half_diagonal.max() + _SWEEP_SLACK
+    window = g.half_diagonal.max() + r.half_diagonal.max() + SWEEP_SLACK
     m, k = replayed_contact_pairs(px[worlds, bodies], py[worlds, bodies], cos_h[worlds, bodies], sin_h[worlds, bodies],
                                   g.half_length[bodies], g.half_width[bodies], g.half_diagonal[bodies], mine, order,
                                   r.px, r.py, r.cos_h, r.sin_h, r.moving, r.half_length, r.half_width, r.half_diagonal,

@@ -7,24 +7,22 @@ Every kernel gives the values of the numpy formulas it replaces bit for bit (``t
 the numpy functions of ``controller``, ``dynamics`` and ``contacts`` stay the readable statement of the equations
 and the tests' reference): float64 throughout, the same operations in the same order, no fast-math (so no fused
 multiply-add or reassociation), IEEE division (``error_model="numpy"``: x/0 = ±∞, 0/0 = NaN, no exception), and
-``_maximum`` / ``_minimum`` with numpy's NaN propagation and tie rule. Trigonometry and the lane map stay in numpy
-between the kernels (numpy's sin/cos need not round like libm's).
+``_maximum`` / ``_minimum`` with numpy's NaN propagation and tie rule. ``fused`` chains them into the one-call World
+step; called by parts (``Stepping._step_by_parts``), trigonometry and the lane map stay in numpy between them.
 
-The kernels are compiled on first use and cached beside this file (``cache=True``; a cold cache costs ~5 s once, a
-warm one ~0.4 s per process). Numba checks only this file for changes, so the kernels take every constant as an
-argument and call only functions defined here — with scalar arguments (an array argument costs reference counting
-on every call, ~50 ns).
+The kernels are compiled on first use and cached (``jit.kernel``: a cold cache costs seconds once, a warm one well
+under a second per process); their arguments are scalars where they can be (an array argument costs reference
+counting on every call, ~50 ns).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-_jit = njit(cache=True, error_model="numpy")
+from .jit import kernel
 
 
-@_jit
+@kernel
 def _maximum(a, b):
     """np.maximum of two floats: NaN if either is NaN, else the larger (b when they are equal)."""
     if a != a:
@@ -32,7 +30,7 @@ def _maximum(a, b):
     return a if a > b else b
 
 
-@_jit
+@kernel
 def _minimum(a, b):
     """np.minimum of two floats: NaN if either is NaN, else the smaller (b when they are equal)."""
     if a != a:
@@ -40,7 +38,7 @@ def _minimum(a, b):
     return a if a < b else b
 
 
-@_jit
+@kernel
 def _guarded_ratio(numerator, denominator):
     """``dynamics.guarded_ratio`` of two floats: IEEE numerator / denominator, but 0 for 0/0."""
     if denominator == 0.0 and numerator == 0.0:
@@ -48,7 +46,7 @@ def _guarded_ratio(numerator, denominator):
     return numerator / denominator
 
 
-@_jit
+@kernel
 def motor_torques(worlds, bodies, vx, vy, cos_h, sin_h, env_fx, env_fy, speed_goal, speed_goal_frame, min_torque,
                   mass, wheel_radius, frame, frame_ms, max_torque, horizon_min):
     """``controller.motor_torque`` of the entries (worlds[m], bodies[m]): (M,) torques T (N·m).
@@ -73,7 +71,7 @@ def motor_torques(worlds, bodies, vx, vy, cos_h, sin_h, env_fx, env_fy, speed_go
     return torque
 
 
-@_jit
+@kernel
 def look_ahead(worlds, bodies, px, py, vx, vy, lane_goal_frame, frame, frame_ms, horizon_min):
     """The lane controller's look-ahead of the entries (``controller.steering_angle``): (P_x, P_y, e_x, e_y),
     each (M,) m, with e = v·h_δ and P = p + e.
@@ -93,7 +91,7 @@ def look_ahead(worlds, bodies, px, py, vx, vy, lane_goal_frame, frame, frame_ms,
     return point_x, point_y, reach_x, reach_y
 
 
-@_jit
+@kernel
 def steering(worlds, bodies, px, py, reach_x, reach_y, target_x, target_y, gain, max_steer):
     """Steering angle δ (rad) and term φ of the entries (``controller.steering_angle``), each (M,): g = P* − p,
     φ = cross(e, g)/(e·g) (0 for 0/0), δ = clip(gain·φ, ±max_steer).
@@ -114,7 +112,7 @@ def steering(worlds, bodies, px, py, reach_x, reach_y, target_x, target_y, gain,
     return steer, phi
 
 
-@_jit
+@kernel
 def _fwd_car_forces(c, s, vx, vy, yaw_rate, torque, steer, cos_s, sin_s, axle, wheel_radius, cornering, max_slip):
     """``dynamics.fwd_car_forces`` of one body: (F_x, F_y) N and τ_tyre N·m."""
     speed_abs = abs(vx * c + vy * s)
@@ -133,7 +131,7 @@ def _fwd_car_forces(c, s, vx, vy, yaw_rate, torque, steer, cos_s, sin_s, axle, w
     return c * front_x - s * body_y, s * front_x + c * body_y, tyre_torque
 
 
-@_jit
+@kernel
 def advance(worlds, bodies, px, py, vx, vy, heading, yaw_rate, cos_h, sin_h, env_fx, env_fy, env_torque,
             sim_start, torque, steer, phi, cos_s, sin_s, axle, wheel_radius, cornering, max_slip, mass, inertia,
             recorded_accelerations, frame, dt, ax_out, ay_out, yaw_accel_out, torque_out, steer_out, phi_out):
@@ -181,7 +179,7 @@ def advance(worlds, bodies, px, py, vx, vy, heading, yaw_rate, cos_h, sin_h, env
         heading[b, n] = heading[b, n] + new_yaw_rate * dt
 
 
-@_jit
+@kernel
 def _headway_term(dx, dy, distance2, c, s, width2, valid, cap):
     """One pair's term of ``contacts.distance_headway``: min(s, cap) − cap where j is ahead of i (s = d_i·Δ > 0 and
     |Δ|² < s² + width2) and the pair is ``valid``, else 0 (NaN stays NaN)."""
@@ -190,7 +188,7 @@ def _headway_term(dx, dy, distance2, c, s, width2, valid, cap):
     return (_minimum(along, cap) - cap) * (1.0 if ahead else 0.0)
 
 
-@_jit
+@kernel
 def _bounds_near(dx, dy, c_i, s_i, hl_i, hw_i, c_j, s_j, hl_j, hw_j, slack):
     """Contact test condition (2) of bodies i, j with centre offset (dx, dy) = p_j − p_i: ``contacts.bounds_near``
     of their ``contacts.world_extents`` (i's first), widened by ``slack`` (m)."""
@@ -199,14 +197,14 @@ def _bounds_near(dx, dy, c_i, s_i, hl_i, hw_i, c_j, s_j, hl_j, hw_j, slack):
     return near_x and abs(dy) <= hl_i * b_i + hw_i * a_i + (hl_j * b_j + hw_j * a_j) + slack
 
 
-@_jit
+@kernel
 def _contact_candidate(dx, dy, reach2, c_i, s_i, hl_i, hw_i, c_j, s_j, hl_j, hw_j, slack):
     """Contact test conditions (1) and (2) of bodies i, j (heading cos/sin, half length / width m) with centre offset
     (dx, dy) = p_j − p_i (m): |Δ|² ≤ reach2, the squared sum of their half diagonals (m²), and ``_bounds_near``."""
     return dx * dx + dy * dy <= reach2 and _bounds_near(dx, dy, c_i, s_i, hl_i, hw_i, c_j, s_j, hl_j, hw_j, slack)
 
 
-@_jit
+@kernel
 def _with_room(array, needed):
     """``array`` (1-D int64) if it holds ``needed`` elements, else a copy at least twice as long (the rest
     uninitialised). The pair kernels make room before each inner loop: reassigning an array inside the loop would
@@ -219,7 +217,7 @@ def _with_room(array, needed):
     return bigger
 
 
-@_jit
+@kernel
 def headways_and_contact_pairs(px, py, cos_h, sin_h, present, moving, half_length, half_width, half_width_sum2,
                                reach2, cap, slack):
     """Distance headway of every body (``contacts.distance_headway`` over every pair of present bodies) and the
@@ -264,7 +262,7 @@ def headways_and_contact_pairs(px, py, cos_h, sin_h, present, moving, half_lengt
     return headway, pair_b[:count], pair_i[:count], pair_j[:count]
 
 
-@_jit
+@kernel
 def entry_contact_pairs(px, py, cos_h, sin_h, moving, worlds, bodies, half_length, half_width, reach2, slack):
     """Candidate contact pairs of the entries (worlds[m], bodies[m]) with the other bodies j of their world
     (``environment.entry_forces``): (m, j), (P,) int64 each, by entry, then j — both moving, contact test conditions
@@ -290,7 +288,7 @@ def entry_contact_pairs(px, py, cos_h, sin_h, moving, worlds, bodies, half_lengt
     return entry[:count], other[:count]
 
 
-@_jit
+@kernel
 def replayed_contact_pairs(x, y, c, s, half_length, half_width, half_diagonal, mine, order, r_px, r_py, r_cos, r_sin,
                            r_moving, r_half_length, r_half_width, r_half_diagonal, window, slack):
     """Candidate contact pairs of entries with a World's replayed bodies (``environment.entry_forces``): (m, k),
@@ -325,7 +323,7 @@ def replayed_contact_pairs(x, y, c, s, half_length, half_width, half_diagonal, m
     return entry[:count], other[:count]
 
 
-@_jit
+@kernel
 def band_containment(x, y, x_lo, x_hi, y_lo, y_hi):
     """``lanes.LaneIndex.contains`` on straight bands: (L, M) bool, whether point (x[m], y[m]) (m) lies in lane l's
     rectangle [x_lo, x_hi] × [y_lo, y_hi] (bounds inclusive). x, y: (M,); the bounds (L,)."""
@@ -337,7 +335,7 @@ def band_containment(x, y, x_lo, x_hi, y_lo, y_hi):
     return inside
 
 
-@_jit
+@kernel
 def lane_transitions(old, new, left, right):
     """``lanes.LaneIndex.transitions``: (M,) int64 signed lane transitions between the containment sets ``old`` and
     ``new`` (L, M) bool: +1 if some new lane is the left neighbour of some old lane, −1 if a right neighbour, 0 if
@@ -354,7 +352,7 @@ def lane_transitions(old, new, left, right):
     return transition
 
 
-@_jit
+@kernel
 def nearest_neighbours(px, py, present, columns, range2, take):
     """The ``take`` nearest present bodies within range of each of A bodies (``observations``): (nearest, seen),
     each (A, take): column indices ascending by squared centre distance (equal distances: lowest column first) and
@@ -386,7 +384,7 @@ def nearest_neighbours(px, py, present, columns, range2, take):
     return nearest, seen
 
 
-@_jit
+@kernel
 def _safe_speed(gap, leader_speed, decel, reaction, standstill):
     """``controller.safe_speed`` of one leader (m/s)."""
     lead = leader_speed if leader_speed > 0.0 else 0.0
@@ -397,7 +395,7 @@ def _safe_speed(gap, leader_speed, decel, reaction, standstill):
     return -brake_time + np.sqrt(brake_time * brake_time + lead * lead + 2.0 * decel * room)
 
 
-@_jit
+@kernel
 def gap_speed_limits(worlds, bodies, px, py, cos_h, sin_h, vx, vy, present, half_length, half_width, r_px, r_py,
                      r_vx, r_vy, r_half_length, r_half_width, reach, decel, reaction, standstill):
     """The gap keeping's speed limit min_j v_safe,j (m/s; +inf with no body ahead) of the entries
@@ -439,7 +437,7 @@ def gap_speed_limits(worlds, bodies, px, py, cos_h, sin_h, vx, vy, present, half
     return limit
 
 
-@_jit
+@kernel
 def load_recorded(real, ints, following_log, values, present, kinematics, kinematics_from, accelerations,
                   accelerations_from, controls, present_field, with_accelerations):
     """The entries (b, n) where ``following_log`` (B, N) take their recorded state, in place: the ``real`` (R, B, N)
@@ -460,7 +458,7 @@ def load_recorded(real, ints, following_log, values, present, kinematics, kinema
             ints[present_field, b, n] = 1 if present[n] else 0
 
 
-@_jit
+@kernel
 def accumulate_outcomes(real, ints, transition, frame, last_lt, cum_lt, outcome_start, fx, fy, fault_force,
                         max_force, max_fault_force):
     """The outcome accumulators at ``frame`` (in place): ``ints[last_lt]`` = ``transition`` (B, N) everywhere; from

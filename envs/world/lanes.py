@@ -77,6 +77,13 @@ class LaneIndex:
     def __len__(self) -> int:
         return len(self.ids)
 
+    def band_table(self) -> np.ndarray | None:
+        """(5, L) the band lanes' x_lo, x_hi, y_lo, y_hi (widened by the boundary tolerance) and centre-line y (m),
+        for the fused step (``fused.step``); None for a map that is not straight bands."""
+        if not self.bands:
+            return None
+        return np.stack([self._x_lo, self._x_hi, self._y_lo, self._y_hi, self._centre_y])
+
     def index_of(self, lane_id: int) -> int:
         """Index of ``lane_id``, or −1 if the map has no such lane."""
         return self._index.get(int(lane_id), -1)

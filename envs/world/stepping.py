@@ -14,7 +14,7 @@ import numpy as np
 
 from simcars.replay import ConfigError
 
-from . import kernels
+from . import fused, kernels
 from .arguments import integer
 from .controller import (
     GAP_DECEL,
@@ -71,6 +71,7 @@ from .indices import (
     _W,
 )
 from .state import Outcome, WorldState
+from .trig import COS_TABLE, SIN_TABLE
 
 #: Field rows of the recorded state's copy (``_load_recorded``), as the kernel takes them.
 _KINEMATIC_ROWS = np.arange(_KINEMATICS.start, _KINEMATICS.stop)
@@ -78,6 +79,8 @@ _ACCELERATION_ROWS = np.arange(_ACCELERATIONS.start, _ACCELERATIONS.stop)
 _CONTROL_ROWS = np.arange(_CONTROLS.start, _CONTROLS.stop)
 _KINEMATICS_FROM = np.array(_KINEMATICS_FROM_RECORD, dtype=np.int64)
 _ACCELERATIONS_FROM = np.array(_ACCELERATIONS_FROM_RECORD, dtype=np.int64)
+#: No direct control, as the fused step takes it.
+_NO_CONTROL = np.zeros((0, 0))
 
 if TYPE_CHECKING:
     from .forces import BodyGeometry
@@ -104,6 +107,7 @@ class Stepping:
     dt: float
     frame_ms: float
     _schedules: list[dict[int, tuple[float, float, int, float]]]
+    _step_constants: fused.StepConstants | None
 
     if TYPE_CHECKING:
         @property
@@ -135,12 +139,42 @@ class Stepping:
         action), e.g. for the environments' ``continuous`` action type; a body's first simulated step still uses
         its recorded accelerations (docs/method.md, "Integration").
         """
+        if self._schedules:
+            self._apply_schedules(self.state.frame)
+        if self._step_constants is None:
+            self._step_by_parts(torque, steer)
+        else:
+            self._step_fused(torque, steer)
+
+    def _step_fused(self, torque: np.ndarray | None, steer: np.ndarray | None) -> None:
+        """``step`` in one compiled call (``fused``)."""
+        s, c, rec = self.state, self._step_constants, self.recorded
+        assert c is not None
+        frame = s.frame
+        lanes = np.ascontiguousarray(s.lanes.transpose(2, 0, 1))             # lane-major, the kernel's one layout
+        lanes_now = fused.step(
+            s.real, s.ints, lanes, frame, c.body, c.pair, c.bands, c.neighbours, rec.values, rec.present,
+            rec.velocity_valid, frame - rec.first_frame, c.replayed, c.rep_values, c.rep_present, c.rep_velocity,
+            c.rep_cos, c.rep_sin, c.rep_constants, frame - c.rep_first_frame, self._direct(torque),
+            self._direct(steer), self.frame_ms, self.dt, self.config.max_torque, self.config.exact_contact,
+            self.config.contact_model == "penetration", self.trig.table, self.trig.mirrored, COS_TABLE, SIN_TABLE)
+        s.frame = frame + 1
+        s.lanes = lanes_now.transpose(1, 2, 0)
+
+    def _direct(self, control: np.ndarray | None) -> np.ndarray:
+        """A direct control as the fused step takes it: (B, N) float64, or (0, 0) for none."""
+        if control is None:
+            return _NO_CONTROL
+        shape = (self.state.worlds, self.state.bodies)
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(control, dtype=np.float64), shape))
+
+    def _step_by_parts(self, torque: np.ndarray | None, steer: np.ndarray | None) -> None:
+        """``step`` as a sequence of kernels and numpy operations (lanes that are not bands; the fused step's
+        reference in the tests)."""
         s = self.state
         it = s.ints
         frame = s.frame
         following = frame + 1
-        if self._schedules:
-            self._apply_schedules(frame)
         mode = it[_MODE]
         simulated = (mode == _CONTROLLED) & (it[_START] <= frame)
         removed = mode == _REMOVED

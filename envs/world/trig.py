@@ -23,10 +23,10 @@ import numpy as np
 TABLE_BINS = 360000
 _TWO_PI = 2.0 * math.pi
 _ANGLES = np.arange(TABLE_BINS, dtype=np.float64) * _TWO_PI / TABLE_BINS
-_SIN_TABLE = np.sin(_ANGLES)
-_COS_TABLE = np.cos(_ANGLES)
-_SIN_TABLE.setflags(write=False)
-_COS_TABLE.setflags(write=False)
+SIN_TABLE = np.sin(_ANGLES)
+COS_TABLE = np.cos(_ANGLES)
+SIN_TABLE.setflags(write=False)
+COS_TABLE.setflags(write=False)
 
 
 def table_bins(angle: np.ndarray) -> np.ndarray:
@@ -51,9 +51,9 @@ class Trig:
             return np.cos(angle), np.sin(angle)
         if self.mirrored:
             bins = table_bins(np.negative(angle))
-            return _COS_TABLE[bins], -_SIN_TABLE[bins]
+            return COS_TABLE[bins], -SIN_TABLE[bins]
         bins = table_bins(angle)
-        return _COS_TABLE[bins], _SIN_TABLE[bins]
+        return COS_TABLE[bins], SIN_TABLE[bins]
 
 
 EXACT = Trig()

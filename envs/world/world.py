@@ -38,6 +38,7 @@ from simcars.replay import ConfigError, Recording, SceneError
 
 from .arguments import integer
 from .forces import BodyGeometry, entry_headways
+from .fused import StepConstants
 from .indices import (
     _COS,
     _CUMLT,
@@ -100,6 +101,7 @@ class World(Interventions, Stepping):
         self.config = config
         self.state = state
         self.geometry = BodyGeometry.of(params)
+        self._step_constants = StepConstants.of(params, self.geometry, lanes, replayed)
         self.trig = Trig(table=config.trig_table, mirrored=recording.meta.dataset == "highd")
         self.dt = 1.0 / recording.meta.frame_rate
         self.frame_ms = 1000.0 / recording.meta.frame_rate

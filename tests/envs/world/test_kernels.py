@@ -5,21 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bitwise import assert_identical
 
 from simcars.envs.env_data import resolve_recording
 from simcars.envs.world import contacts, controller, dynamics, kernels
 from simcars.envs.world.world import World
 
 SPECIAL = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 1e-300, 0.616, -0.616])
-
-
-def assert_identical(actual, expected):
-    """Same shape, NaN at the same places and every other value with the same bits (so -0.0 differs from 0.0)."""
-    actual, expected = np.asarray(actual, dtype=np.float64), np.asarray(expected, dtype=np.float64)
-    assert actual.shape == expected.shape
-    nan = np.isnan(expected)
-    np.testing.assert_array_equal(np.isnan(actual), nan)
-    np.testing.assert_array_equal(actual[~nan].view(np.uint64), expected[~nan].view(np.uint64))
 
 
 def entries(rng, worlds, bodies):
