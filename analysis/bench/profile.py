@@ -1,25 +1,25 @@
 """``profile_analysis``: where the causal analysis of convoy scenes spends its time (``simcars bench analysis
 --profile``).
 
-Every scene (default: the built-in ones) is analysed once to warm the compiled kernels, then once under ``cProfile``
-with every compiled kernel of the package (the World's ``kernels``, the analysis's ``forking``) called through a thin
-Python function of its own name, so that the profile's own time of that function is the kernel's time. The own times
-then fall into three parts: compiled kernels (per kernel), numpy (its functions and array methods), and Python (the
-interpreter running our code, per module; builtins such as ``len`` included). The analysis's own split of its wall
+Every scene (default: the built-in ones) is analysed once to warm the compiled kernels, then once under ``cProfile``.
+numba reports a call from Python into a compiled kernel to the profiler as a call of the kernel's Python function
+(its source file and line), so a kernel's own time is that of its function; a kernel called from another kernel
+counts in its caller's. The own times then fall into three parts: compiled kernels (per kernel of the package: the
+World's ``kernels`` and ``fused``, the analysis's ``forking``), numpy (its functions and array methods), and Python
+(the interpreter running our code, per module; builtins such as ``len`` included). Profile rows are told apart by
+file, line and name (function names repeat across modules). The analysis's own split of its wall
 time (extraction, learning: world 0's candidates and the fits; twin worlds) comes with it. cProfile adds a cost to
 every Python call, so the Python part is inflated; the unprofiled wall time of the same scenes is reported beside it.
 """
 
 from __future__ import annotations
 
-import contextlib
 import cProfile
 import pstats
 import sys
 import time
-import types
 from collections import defaultdict
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 
 from simcars.analysis import AnalysisConfig, analyse_scene
@@ -47,15 +47,14 @@ def profile_analysis(scene_paths: Iterable[str | Path] | None = None,
     wall = time.perf_counter() - tic
     phases: dict[str, float] = defaultdict(float)
     profiler = cProfile.Profile()
-    with _named_kernels():
-        tic = time.perf_counter()
-        for meta, recording in scenes:
-            profiler.enable()
-            analysis = analyse_scene(recording, meta.agent_ids, config, meta=meta)
-            profiler.disable()
-            for name in ("extraction", "learning", "twin_worlds"):
-                phases[name] += analysis.timing[name]
-        profiled = time.perf_counter() - tic
+    tic = time.perf_counter()
+    for meta, recording in scenes:
+        profiler.enable()
+        analysis = analyse_scene(recording, meta.agent_ids, config, meta=meta)
+        profiler.disable()
+        for name in ("extraction", "learning", "twin_worlds"):
+            phases[name] += analysis.timing[name]
+    profiled = time.perf_counter() - tic
     parts, top = _own_times(pstats.Stats(profiler))
     return {"scenes": len(scenes), "wall_s": wall, "profiled_s": profiled, "phases_s": dict(phases),
             "parts_s": {part: sum(times.values()) for part, times in parts.items()},
@@ -67,10 +66,10 @@ def _own_times(stats: pstats.Stats) -> tuple[dict[str, dict[str, float]], list[l
     """Own seconds per kernel, per numpy function and per Python module; the largest Python functions."""
     parts: dict[str, dict[str, float]] = {"kernels": defaultdict(float), "numpy": defaultdict(float),
                                           "python": defaultdict(float)}
+    kernels = _kernel_sources()
     functions: list[list] = []
-    for name, row in stats.get_stats_profile().func_profiles.items():
-        own, filename = row.tottime, row.file_name
-        if filename == _KERNEL_FILE:
+    for (filename, line, name), (_, calls, own, _, _) in stats.stats.items():     # type: ignore[attr-defined]
+        if (filename, line) in kernels:
             parts["kernels"][name] += own
         elif filename == "~" and ("numpy" in name or name.startswith("<method '") and "ndarray" in name):
             parts["numpy"][name.strip("<>{}")] += own
@@ -80,9 +79,20 @@ def _own_times(stats: pstats.Stats) -> tuple[dict[str, dict[str, float]], list[l
             module = _module_of(filename)
             (parts["numpy"] if module.startswith("numpy") else parts["python"])[module] += own
             if not module.startswith("numpy"):
-                functions.append([f"{module}.{name}:{row.line_number}", own, row.ncalls])
+                functions.append([f"{module}.{name}:{line}", own, calls])
     functions.sort(key=lambda item: -float(item[1]))
     return {part: dict(times) for part, times in parts.items()}, functions[:TOP]
+
+
+def _kernel_sources() -> set[tuple[str, int]]:
+    """(source file, first line) of every compiled kernel of the package (a numba dispatcher in a ``simcars``
+    module)."""
+    from numba.core.registry import CPUDispatcher
+
+    modules = [m for key, m in list(sys.modules.items()) if key.startswith("simcars.") and m is not None]
+    return {(value.py_func.__code__.co_filename, value.py_func.__code__.co_firstlineno)
+            for module in modules for value in list(vars(module).values())
+            if isinstance(value, CPUDispatcher) and value.py_func.__module__.startswith("simcars.")}
 
 
 def _module_of(filename: str) -> str:
@@ -97,41 +107,6 @@ def _module_of(filename: str) -> str:
             parts = path.with_suffix("").parts
             return "simcars." + ".".join(parts[len(parts) - parts[::-1].index(layer) - 1:])
     return path.name
-
-
-#: The file name cProfile records for the kernels' named callers.
-_KERNEL_FILE = "<compiled kernel>"
-
-
-@contextlib.contextmanager
-def _named_kernels() -> Iterator[None]:
-    """Call every compiled kernel of the package (a numba dispatcher defined in a ``simcars`` module) through a
-    Python function of its own name (file ``_KERNEL_FILE``), in every module that holds it, for the block."""
-    from numba.core.registry import CPUDispatcher
-
-    modules = [m for key, m in list(sys.modules.items()) if key.startswith("simcars.") and m is not None]
-    named: dict[int, object] = {}
-    patched = []
-    for module in modules:
-        for name, value in list(vars(module).items()):
-            if isinstance(value, CPUDispatcher) and value.py_func.__module__.startswith("simcars."):
-                if id(value) not in named:
-                    named[id(value)] = _named(value.py_func.__name__, value)
-                patched.append((module, name, value))
-                setattr(module, name, named[id(value)])
-    try:
-        yield
-    finally:
-        for module, name, value in patched:
-            setattr(module, name, value)
-
-
-def _named(name: str, kernel):
-    def call(*args):
-        return kernel(*args)
-
-    code = call.__code__.replace(co_name=name, co_qualname=name, co_filename=_KERNEL_FILE)
-    return types.FunctionType(code, {}, name, None, call.__closure__)
 
 
 def format_profile(figures: dict) -> str:

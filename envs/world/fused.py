@@ -1,7 +1,7 @@
 """The fused World step: one compiled call per frame advancing every world and body (``stepping``'s order of the
 structural equations), with no Python or numpy work between the parts.
 
-``step`` runs, inside one kernel, what ``Stepping`` runs by parts: the controller of the simulated entries (motor
+``world_step`` runs, inside one kernel, what ``Stepping`` runs by parts: the controller of the simulated entries (motor
 torque, gap keeping, look-ahead onto the goal lane, steering, direct controls), the dynamics and integration, the
 recorded bodies' log, heading cos/sin, presence, air drag, contacts (``contact_kernels``) and headway, and the lane
 transitions and outcome accumulators, by calling the kernels of ``kernels`` in the same order on the same values,
@@ -99,10 +99,10 @@ if TYPE_CHECKING:
     from .replayed import ReplayedBodies
     from .vehicles import BodyParams
 
-#: Rows of ``step``'s ``body`` constants (N,) and ``replayed_body`` constants (K,).
+#: Rows of ``world_step``'s ``body`` constants (N,) and ``rep_constants`` (K,).
 MASS, INERTIA, AXLE, WHEEL_RADIUS, CORNERING, MAX_SLIP, HALF_LENGTH, HALF_WIDTH, HALF_DIAGONAL, DRAG_AREA = range(10)
 R_HALF_LENGTH, R_HALF_WIDTH, R_HALF_DIAGONAL, R_MASS = range(4)
-#: Rows of ``step``'s band lanes (L,): bounds widened by the boundary tolerance (m) and the centre line's y (m).
+#: Rows of ``world_step``'s band lanes (L,): bounds widened by the boundary tolerance (m) and the centre line's y (m).
 X_LO, X_HI, Y_LO, Y_HI, CENTRE_Y = range(5)
 _TWO_PI = 2.0 * np.pi
 _KINEMATIC_ROWS = np.arange(_PX, _W + 1)
@@ -341,7 +341,7 @@ def _dynamics(real, ints, worlds, bodies, torque, steer, phi, body, recorded, re
 
 
 @kernel
-def step(real, ints, lanes, frame, body, pair, bands, neighbours, recorded, recorded_present, recorded_velocity,
+def world_step(real, ints, lanes, frame, body, pair, bands, neighbours, recorded, recorded_present, recorded_velocity,
          recorded_row, replayed, rep_values, rep_present, rep_velocity, rep_cos, rep_sin, rep_constants, rep_row,
          torque_in, steer_in, frame_ms, dt, max_torque, exact, penetration, table, mirrored, cos_table, sin_table):
     """One World step from ``frame`` to frame + 1, in place (module docstring).
@@ -414,7 +414,7 @@ def _accumulate(real, ints, lanes, lanes_now, frame, bands, neighbours):
 
 @dataclass(frozen=True, eq=False)
 class StepConstants:
-    """What ``step`` reads besides the state, packed once per World (shared by its clones): see ``step``'s Args."""
+    """What ``world_step`` reads besides the state, packed once per World (shared by its clones): see its Args."""
 
     body: np.ndarray
     pair: np.ndarray

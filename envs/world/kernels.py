@@ -305,17 +305,18 @@ def replayed_contact_pairs(x, y, c, s, half_length, half_width, half_diagonal, m
     """
     entry, other = np.empty(0, np.int64), np.empty(0, np.int64)
     count = 0
+    sorted_x = r_px[order]
     for m in range(len(x)):
         if not mine[m]:
             continue
         low, high = x[m] - window, x[m] + window
         entry, other = _with_room(entry, count + len(order)), _with_room(other, count + len(order))
-        for t in range(len(order)):
+        for t in range(np.searchsorted(sorted_x, low), len(order)):       # the first x >= low on
             k = order[t]
             if not r_px[k] <= high:
                 break
             reach = half_diagonal[m] + r_half_diagonal[k]
-            if r_px[k] >= low and r_moving[k] and _contact_candidate(
+            if r_moving[k] and _contact_candidate(
                     r_px[k] - x[m], r_py[k] - y[m], reach * reach, c[m], s[m], half_length[m], half_width[m],
                     r_cos[k], r_sin[k], r_half_length[k], r_half_width[k], slack):
                 entry[count], other[count] = m, k

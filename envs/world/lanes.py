@@ -79,7 +79,7 @@ class LaneIndex:
 
     def band_table(self) -> np.ndarray | None:
         """(5, L) the band lanes' x_lo, x_hi, y_lo, y_hi (widened by the boundary tolerance) and centre-line y (m),
-        for the fused step (``fused.step``); None for a map that is not straight bands."""
+        for the fused step (``fused.world_step``); None for a map that is not straight bands."""
         if not self.bands:
             return None
         return np.stack([self._x_lo, self._x_hi, self._y_lo, self._y_hi, self._centre_y])

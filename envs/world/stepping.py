@@ -152,7 +152,7 @@ class Stepping:
         assert c is not None
         frame = s.frame
         lanes = np.ascontiguousarray(s.lanes.transpose(2, 0, 1))             # lane-major, the kernel's one layout
-        lanes_now = fused.step(
+        lanes_now = fused.world_step(
             s.real, s.ints, lanes, frame, c.body, c.pair, c.bands, c.neighbours, rec.values, rec.present,
             rec.velocity_valid, frame - rec.first_frame, c.replayed, c.rep_values, c.rep_present, c.rep_velocity,
             c.rep_cos, c.rep_sin, c.rep_constants, frame - c.rep_first_frame, self._direct(torque),

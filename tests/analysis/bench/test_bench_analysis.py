@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from simcars.analysis.bench.analysis import bench_analysis, format_bench_analysis
 from simcars.analysis.discovery import analyse_scene
 from simcars.replay.builtin import builtin_scenes_dir
@@ -21,22 +23,18 @@ def test_bench_analysis_reports_the_analysis_it_timed():
     assert path.name in text and "median" in text
 
 
-def test_the_profile_splits_own_time_into_kernels_numpy_and_python_and_restores_the_kernels():
-    from numba.core.registry import CPUDispatcher
-
-    from simcars.analysis import twin_sweep
+def test_the_profile_splits_own_time_into_kernels_numpy_and_python():
     from simcars.analysis.bench.profile import format_profile, profile_analysis
-    from simcars.envs.world import forces, kernels
 
     path = sorted(builtin_scenes_dir().glob("scene-*.json"))[1]
     figures = profile_analysis([path])
     assert figures["scenes"] == 1 and set(figures["parts_s"]) == {"kernels", "numpy", "python"}
-    assert {"advance", "entry_contact_pairs", "near_pairs"} <= set(figures["kernels_s"])      # every module's
+    assert {"world_step", "entry_contact_pairs", "near_pairs"} <= set(figures["kernels_s"])   # every module's
     assert {"simcars.envs.world.stepping", "simcars.analysis.twin_sweep"} <= set(figures["python_s"])
     assert all(seconds >= 0 for seconds in figures["kernels_s"].values())
     assert set(figures["phases_s"]) == {"extraction", "learning", "twin_worlds"}
-    assert all(isinstance(kernel, CPUDispatcher) for kernel in (forces.entry_contact_pairs, kernels.advance,
-                                                                twin_sweep.near_pairs))
+    # every profile row is counted once (rows are told apart by file, line and name, not by name alone)
+    assert sum(figures["parts_s"].values()) == pytest.approx(figures["profiled_s"], rel=0.2)
     text = format_profile(figures)
     assert "compiled kernels" in text and "largest Python functions" in text
 
