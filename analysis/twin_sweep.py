@@ -42,12 +42,13 @@ class _Job:
     """One affected action inside a TwinSweep: its candidates and rows of the sweep's World (world 0's candidates
     ``base`` (K,), the carriers of its causes ``carriers`` (W − 1,), the forked pairs ``forks`` with their (w, k)
     ``fork_keys``), the pairs not yet forked ``pending`` (W − 1, K) and the squared contact reach of A and each
-    cause (W − 1, 1)."""
+    cause (W − 1, 1); the state columns of A and of each carrier's cause."""
 
     def __init__(self, affected: AffectedAction, candidates: Candidates, cause_ids: list[int], base: np.ndarray,
-                 carriers: np.ndarray, reach2: np.ndarray):
+                 carriers: np.ndarray, reach2: np.ndarray, agent_column: int, cause_columns: np.ndarray):
         self.affected, self.candidates, self.cause_ids = affected, candidates, cause_ids
         self.base, self.carriers, self.reach2 = base, carriers, reach2
+        self.agent_column, self.cause_columns = agent_column, cause_columns
         self.forks = np.zeros(0, dtype=np.int64)
         self.fork_keys = np.zeros((2, 0), dtype=np.int64)
         self.pending = np.ones((len(cause_ids), len(candidates)), dtype=bool)
@@ -173,7 +174,7 @@ class TwinSweep:
         half_diagonal = self.world.geometry.half_diagonal
         reach2 = ((half_diagonal[a] + half_diagonal[c] + FORK_SLACK) ** 2)[:, None]
         job = _Job(affected, candidates, cause_ids, offset + np.arange(count),
-                   offset + count + np.arange(len(carriers)), reach2)
+                   offset + count + np.arange(len(carriers)), reach2, a, c)
         forking = self._forking(job) | self._gap_forking(job)
         if forking.any():
             self._add_forks([(job, self._fork(job, forking, self.world, job.base, job.carriers))])
@@ -182,8 +183,9 @@ class TwinSweep:
     def _forking(self, job: _Job) -> np.ndarray:
         """(W − 1, K) pairs of ``job`` not yet forked whose A is within reach of C (simulated or recorded) now."""
         s = self.world.state
-        c = np.array([self.world.column(i) for i in job.cause_ids], dtype=np.int64)
-        return near_pairs(s.px, s.py, s.present, job.base, job.carriers, self.world.column(job.affected.agent_id), c,
+        if not job.pending.any():
+            return job.pending.copy()
+        return near_pairs(s.px, s.py, s.present, job.base, job.carriers, job.agent_column, job.cause_columns,
                           job.reach2[:, 0], job.pending)
 
     def _gap_forking(self, job: _Job) -> np.ndarray:
@@ -192,14 +194,14 @@ class TwinSweep:
         absent (``controller`` "Gap keeping": the goal is the minimum over the bodies ahead, so a larger safe speed
         changes nothing). A small slack makes the test conservative."""
         s = self.world.state
-        c = np.array([self.world.column(i) for i in job.cause_ids], dtype=np.int64)
+        c = job.cause_columns
         keeping = s.keeps_gap[job.carriers, c] == 1
-        if not keeping.any():
+        if not keeping.any() or not job.pending.any():
             return np.zeros_like(job.pending)
         goal = np.minimum(s.speed_goal[job.carriers, c], self.world.gap_speed_limits(job.carriers, c))
         g = self.world.geometry
         return gap_pairs(s.px, s.py, s.vx, s.vy, s.cos_h, s.sin_h, s.present, g.half_length, g.half_width, job.base,
-                         job.carriers, self.world.column(job.affected.agent_id), c, goal, keeping, job.pending,
+                         job.carriers, job.agent_column, c, goal, keeping, job.pending,
                          GAP_RANGE, GAP_DECEL, GAP_REACTION, GAP_STANDSTILL, GAP_FORK_SLACK)
 
     def _fork(self, job: _Job, pairs: np.ndarray, source: World, base: np.ndarray, carriers: np.ndarray) -> World:

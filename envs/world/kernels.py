@@ -342,14 +342,16 @@ def lane_transitions(old, new, left, right):
     ``new`` (L, M) bool: +1 if some new lane is the left neighbour of some old lane, −1 if a right neighbour, 0 if
     neither or both. left, right: (L,) int64 neighbour lane indices (−1 none)."""
     lanes, count = old.shape
+    moved_left, moved_right = np.zeros(count, np.bool_), np.zeros(count, np.bool_)
+    for lane in range(lanes):                  # lane by lane: the (L, M) arrays are read along their rows
+        to_left, to_right = left[lane], right[lane]
+        for m in range(count):
+            if old[lane, m]:
+                moved_left[m] |= to_left >= 0 and new[to_left, m]
+                moved_right[m] |= to_right >= 0 and new[to_right, m]
     transition = np.zeros(count, dtype=np.int64)
     for m in range(count):
-        moved_left = moved_right = False
-        for lane in range(lanes):
-            if old[lane, m]:
-                moved_left |= left[lane] >= 0 and new[left[lane], m]
-                moved_right |= right[lane] >= 0 and new[right[lane], m]
-        transition[m] = (1 if moved_left else 0) - (1 if moved_right else 0)
+        transition[m] = (1 if moved_left[m] else 0) - (1 if moved_right[m] else 0)
     return transition
 
 
