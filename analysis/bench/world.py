@@ -5,7 +5,10 @@ Measured on one core, in one run:
 (b) 512 worlds × 8 bodies, all controlled: body-steps/s (target ≥ 20,000,000);
 (c) ``clone()`` of a 40-body world: µs per clone (target ≤ 5 µs);
 (d) highway-env's ``road.act(); road.step(dt)`` with the same number of vehicles as (a), vehicle-steps/s, and the
-    ratios (a)/(d) and (b)/(d). Skipped (reported as None) when highway-env is not installed.
+    ratios (a)/(d) and (b)/(d). Skipped (reported as None) when highway-env is not installed;
+(e) a real-sized world: the built-in highD recording half-way through, every vehicle on the road controlled (its
+    recorded speed as speed goal, its lane as lane goal), the others recorded, in 1 and in 256 worlds: controlled
+    body-steps/s.
 
 The scene is synthetic and deterministic: a 3 + 3-lane highD road with ``bodies`` cars spread over the lanes at
 25–33 m/s, each given a speed goal and a lane goal so the controller, tyres and headway all work.
@@ -58,13 +61,36 @@ def controlled_world(bodies: int, worlds: int, config: WorldConfig | None = None
     return world
 
 
-def _rate(world: World, steps: int) -> float:
+def recording_world(worlds: int) -> tuple[World, int]:
+    """(World, controlled bodies): ``worlds`` clones of the built-in highD recording half-way through with every
+    vehicle on the road controlled — speed goal its recorded speed, lane goal its lane (case (e))."""
+    from simcars.envs.env_data import resolve_recording
+    from simcars.envs.world import REAL
+
+    recording = resolve_recording("highd", None, None)
+    first, last = recording.frame_range
+    frame = (first + last) // 2
+    world = World.from_recording(recording, frame)
+    s = world.state
+    speed = s.real[REAL["vx"], 0] * s.real[REAL["cos_h"], 0] + s.real[REAL["vy"], 0] * s.real[REAL["sin_h"], 0]
+    lanes = s.lanes[0]
+    controlled = [n for n, body in enumerate(world.body_ids)
+                  if recording.tracks[int(body)].first_frame < frame < recording.tracks[int(body)].last_frame]
+    world = world.clone(worlds)
+    for n in controlled:
+        lane = int(world.lane_index.ids[lanes[n].argmax()]) if lanes[n].any() else -1
+        world.do(int(world.body_ids[n]), Action(float(speed[n]), frame, lane, frame), frame)
+    return world, len(controlled)
+
+
+def _rate(world: World, steps: int, bodies: int | None = None) -> float:
+    """Body-steps/s of ``steps`` steps (of ``bodies`` bodies per world; default every body)."""
     world.step()                                    # warm-up (first step uses recorded accelerations)
     start = time.perf_counter()
     for _ in range(steps):
         world.step()
     elapsed = time.perf_counter() - start
-    return world.batch_size * world.num_bodies * steps / elapsed
+    return world.batch_size * (world.num_bodies if bodies is None else bodies) * steps / elapsed
 
 
 def _clone_us(world: World, repeats: int) -> float:
@@ -103,10 +129,15 @@ def highway_env_rate(vehicles: int, steps: int) -> tuple[float, int] | None:
 
 
 def bench_world(single_bodies: int = 40, batch_worlds: int = 512, batch_bodies: int = 8, steps: int = 200,
-                clone_repeats: int = 2000, highway_steps: int = 100) -> dict[str, float | int | None]:
-    """Run the four measurements; returns a dict of figures (rates in steps/s, clone in µs, ratios)."""
+                clone_repeats: int = 2000, highway_steps: int = 100,
+                recording_worlds: tuple[int, ...] = (1, 256)) -> dict[str, float | int | None]:
+    """Run the measurements; returns a dict of figures (rates in steps/s, clone in µs, ratios)."""
     single = _rate(controlled_world(single_bodies, 1), steps)
     batched = _rate(controlled_world(batch_bodies, batch_worlds), max(steps // 4, 1))
+    real_sized = {}
+    for worlds in recording_worlds:
+        world, controlled = recording_world(worlds)
+        real_sized[worlds] = (_rate(world, max(steps // worlds, 4), controlled), controlled)
     clone = _clone_us(World.from_recording(benchmark_recording(single_bodies), 2), clone_repeats)
     measured = highway_env_rate(single_bodies, highway_steps) if highway_steps > 0 else None
     highway, highway_vehicles = measured if measured else (None, None)
@@ -122,6 +153,8 @@ def bench_world(single_bodies: int = 40, batch_worlds: int = 512, batch_bodies: 
         "highway_env_vehicle_steps_per_s": highway,
         "ratio_single_vs_highway_env": None if not highway else single / highway,
         "ratio_batch_vs_highway_env": None if not highway else batched / highway,
+        "recording_controlled_bodies": {w: c for w, (_, c) in real_sized.items()},
+        "recording_controlled_body_steps_per_s": {w: r for w, (r, _) in real_sized.items()},
         "cpu_count": os.cpu_count(),
     }
 
@@ -140,6 +173,9 @@ def format_bench_world(figures: dict) -> str:
         f"highway-env road, {figures['highway_env_vehicles'] or 'no'} vehicles: "
         f"{num(figures['highway_env_vehicle_steps_per_s'])} vehicle-steps/s",
     ]
+    for worlds, rate in figures["recording_controlled_body_steps_per_s"].items():
+        lines.append(f"built-in highD recording half-way, {figures['recording_controlled_bodies'][worlds]} vehicles "
+                     f"controlled, {worlds} world{'s' if worlds > 1 else ''}: {num(rate)} controlled body-steps/s")
     if figures["ratio_single_vs_highway_env"] is not None:
         lines.append(f"ratio single/highway-env: {figures['ratio_single_vs_highway_env']:.1f}x; "
                      f"batch/highway-env: {figures['ratio_batch_vs_highway_env']:.1f}x")
