@@ -48,7 +48,7 @@ import numpy as np
 from simcars.replay import ConfigError, SceneError
 
 from .env_data import is_vehicle
-from .idm import IdmParams, Traffic, lane_changes, unsafe_changes
+from .idm import MIN_GAP, IdmParams, Traffic, lane_changes, unsafe_changes
 from .world import (
     INT,
     REAL,
@@ -60,6 +60,7 @@ from .world import (
     Outcome,
     candidate_grid,
     first_best,
+    idm_speed_goals,
     lane_options,
     reward_features,
     rewards,
@@ -69,6 +70,8 @@ __all__ = ["Background", "IdmBackground", "ReactiveBackground", "TrackBackground
 
 _MODE, _START, _PRESENT, _LG = INT["mode"], INT["sim_start"], INT["present"], INT["lane_goal"]
 _VG, _FVG = REAL["speed_goal"], REAL["speed_goal_frame"]
+#: BodyMode values as plain ints for array comparisons (comparing with the IntEnum member is several times slower).
+_RECORDED, _CONTROLLED = int(BodyMode.RECORDED), int(BodyMode.CONTROLLED)
 _PX, _PY, _VX, _VY, _COS, _SIN = (REAL[k] for k in ("px", "py", "vx", "vy", "cos_h", "sin_h"))
 #: Speed window (m/s) of the 'nearby' candidates around the current speed, and their goal-time offset (s).
 NEARBY_SPEED = 5.0
@@ -113,7 +116,7 @@ class Background:
     def remove_off_road(self, world) -> None:
         """Remove the simulated background bodies whose centre is on no lane."""
         it = world.state.ints
-        simulated = (it[_MODE, 0, self.columns] == BodyMode.CONTROLLED) & (it[_START, 0, self.columns] <= world.frame)
+        simulated = (it[_MODE, 0, self.columns] == _CONTROLLED) & (it[_START, 0, self.columns] <= world.frame)
         if not simulated.any() or world.state.lanes.shape[-1] == 0:
             return
         off = simulated & ~world.state.lanes[0, self.columns].any(axis=1) & (it[_PRESENT, 0, self.columns] == 1)
@@ -302,9 +305,9 @@ class ReactiveBackground(Background):
                  + real[_SIN, candidates, None] * real[_SIN][None, agent_columns]) > MIN_HEADING_COS
         near = (((dx * dx + dy * dy) <= self.radius ** 2) & ahead).any(axis=1) & present
         mode = it[_MODE, candidates]
-        simulated = (mode == BodyMode.CONTROLLED) & (it[_START, candidates] <= frame)
+        simulated = (mode == _CONTROLLED) & (it[_START, candidates] <= frame)
         first, last = self.lives[candidates].T
-        startable = ((mode == BodyMode.RECORDED) & (first < frame) & (frame < last)
+        startable = ((mode == _RECORDED) & (first < frame) & (frame < last)
                      & (frame <= world.recorded.last_frame))
         return candidates[near & (simulated | startable)]
 
@@ -356,16 +359,18 @@ class IdmBackground(Background):
             return
         self._start(world, frame)
         it = world.state.ints[:, 0]
-        driven = (it[_MODE, columns] == BodyMode.CONTROLLED) & (it[_START, columns] < frame) \
+        driven = (it[_MODE, columns] == _CONTROLLED) & (it[_START, columns] < frame) \
             & (it[_PRESENT, columns] == 1)
         if not driven.any():
             return
-        traffic = Traffic.of(world, columns, self.desired[self.rows], self.params.min_desired_speed)
         chosen = columns[driven]
-        accel = traffic.accelerations(chosen, self.params)
-        real = world.state.real
-        real[_VG, 0, chosen] = np.maximum(traffic.speed[chosen] + accel * SPEED_HORIZON_MIN, 0.0)
-        real[_FVG, 0, chosen] = frame
+        real, p, g = world.state.real[:, 0], self.params, world.geometry
+        real[_VG, chosen] = idm_speed_goals(
+            chosen, columns, self.desired[self.rows], p.min_desired_speed, real[_PX], real[_PY], real[_COS],
+            real[_SIN], real[_VX], real[_VY], it[_PRESENT] == 1, world.state.lanes[0], it[_LG], g.half_length,
+            g.half_width, p.reach, p.time_headway, p.max_accel, p.comfort_decel, p.standstill, p.exponent, MIN_GAP,
+            SPEED_HORIZON_MIN)
+        real[_FVG, chosen] = frame
 
     def _start(self, world, frame: int) -> None:
         """Simulate from ``frame`` the vehicles still following their log that can start there (inside their
@@ -373,7 +378,7 @@ class IdmBackground(Background):
         columns = self.vehicle_columns
         it = world.state.ints[:, 0]
         first, last = self.lives.T
-        ready = ((it[_MODE, columns] == BodyMode.RECORDED) & (it[_PRESENT, columns] == 1) & (first < frame)
+        ready = ((it[_MODE, columns] == _RECORDED) & (it[_PRESENT, columns] == 1) & (first < frame)
                  & (frame < last))
         if not ready.any() or frame > world.recorded.last_frame:
             return
@@ -396,7 +401,7 @@ class IdmBackground(Background):
         it = world.state.ints[:, 0]
         traffic = Traffic.of(world, columns, self.desired[self.rows], self.params.min_desired_speed)
         own = traffic.lane[columns]
-        driven = ((it[_MODE, columns] == BodyMode.CONTROLLED) & (it[_START, columns] < frame)
+        driven = ((it[_MODE, columns] == _CONTROLLED) & (it[_START, columns] < frame)
                   & traffic.present[columns] & (own >= 0))
         eligible = driven & (it[_LG, columns] == own) & (frame - self.changed[self.rows] >= self.cooldown)
         changing = driven & (it[_LG, columns] >= 0) & (it[_LG, columns] != own)

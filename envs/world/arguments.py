@@ -7,6 +7,8 @@ from simcars.replay import ConfigError
 
 def integer(value, name: str) -> int:
     """``value`` as an int (integral floats allowed); ConfigError naming ``name`` otherwise."""
+    if type(value) is int:                  # the common case, checked first (World.clone's cost is a few µs)
+        return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         if isinstance(value, (float, np.floating)) and float(value).is_integer():
             return int(value)

@@ -1,17 +1,17 @@
-"""The numba kernel of the car-following backgrounds' neighbour search: for each of M bodies the nearest body ahead
-(leader) and behind (follower) among those in a set of lanes, with bumper gaps along the body's heading.
+"""The numba kernels of the car-following backgrounds: the neighbour search (for each of M bodies the nearest body
+ahead — leader — and behind — follower — among those in a set of lanes, with bumper gaps along the body's heading)
+and the IDM speed goals of one frame built on it.
 
-Kept beside ``kernels`` (same compilation flags: float64, no fast-math, IEEE division, cached beside this file) as a
-file of its own: numba checks only a kernel's own file for changes. ``tests/envs/test_background_idm.py`` checks it
-against a numpy statement of the same search.
+Compiled like ``kernels`` (``jit.kernel``: float64, no fast-math, IEEE division). ``tests/envs/test_background_idm.py``
+checks the search against a numpy statement of it and the speed goals against the numpy IDM of ``envs.idm``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-_jit = njit(cache=True, error_model="numpy")
+from .jit import kernel as _jit
+from .kernels import _maximum
 
 
 @_jit
@@ -70,3 +70,48 @@ def lane_neighbours(bodies, lane_a, lane_b, overlap, px, py, cos_h, sin_h, prese
             elif along < 0.0 and -along < behind:
                 behind, follower[m], follower_gap[m] = -along, j, gap
     return leader, leader_gap, follower, follower_gap
+
+
+@_jit
+def idm_speed_goals(chosen, columns, desired, min_desired, px, py, cos_h, sin_h, vx, vy, present, lanes, goal,
+                    half_length, half_width, reach, time_headway, max_accel, comfort_decel, standstill, exponent,
+                    min_gap, horizon):
+    """The speed goals (m/s) of one frame of the ``idm`` background for the driven bodies ``chosen`` (M,): with
+    u = v·d each body's longitudinal speed and a its IDM acceleration behind its leader (``lane_neighbours`` in its
+    own lane or lane goal, car following), max(u + a·horizon, 0) — ``envs.idm`` states the IDM, and these are the
+    values of its numpy functions (``Traffic.of``, ``Traffic.accelerations``), bit for bit.
+
+    Args:
+        chosen: (M,) int64 columns.  columns, desired: (C,) the background's columns and their desired speeds (m/s);
+            every other body's desired speed is max(u, min_desired).
+        px, py, cos_h, sin_h, vx, vy: (N,) positions (m), heading cos/sin, velocities (m/s).  present: (N,) bool.
+        lanes: (N, L) bool lane containment.  goal: (N,) int64 lane goal index (−1: none).
+        half_length, half_width: (N,) m.  reach: the neighbour search's reach (m).
+        time_headway (s), max_accel (m/s²), comfort_decel (m/s²), standstill (m), exponent, min_gap (m): the IDM.
+        horizon: s, the speed controller's horizon the acceleration is applied over.
+    """
+    count = len(px)
+    speed, v0, lane = np.empty(count), np.empty(count), np.full(count, -1, np.int64)
+    for j in range(count):
+        speed[j] = vx[j] * cos_h[j] + vy[j] * sin_h[j]
+        v0[j] = _maximum(speed[j], min_desired)
+        for k in range(lanes.shape[1]):
+            if lanes[j, k]:
+                lane[j] = k
+                break
+    for k in range(len(columns)):
+        v0[columns[k]] = desired[k]
+    leader, gap, _, _ = lane_neighbours(chosen, lane[chosen], goal[chosen], True, px, py, cos_h, sin_h, present, lane,
+                                        goal, half_length, half_width, reach)
+    scale = 2.0 * np.sqrt(max_accel * comfort_decel)
+    goals = np.empty(len(chosen))
+    for m in range(len(chosen)):
+        i = chosen[m]
+        own = speed[i]
+        lead, bumper = (speed[leader[m]], gap[m]) if leader[m] >= 0 else (own, np.inf)
+        v = _maximum(own, 0.0)
+        wanted = standstill + _maximum(v * time_headway + v * (own - lead) / scale, 0.0)
+        ratio = wanted / _maximum(bumper, min_gap)
+        accel = max_accel * (1.0 - (v / v0[i]) ** exponent - ratio * ratio)
+        goals[m] = _maximum(own + accel * horizon, 0.0)
+    return goals

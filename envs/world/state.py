@@ -97,6 +97,8 @@ class WorldState:
 
     def repeat(self, n: int) -> WorldState:
         """Each world repeated n times (world b → worlds b·n .. b·n + n − 1), every array copied."""
+        if n == 1:
+            return self.copy()                  # the same arrays as np.repeat's, at a third of its cost
         return WorldState(self.frame, np.repeat(self.real, n, axis=1), np.repeat(self.ints, n, axis=1),
                           np.repeat(self.lanes, n, axis=0))
 
