@@ -130,7 +130,7 @@ def highway_env_rate(vehicles: int, steps: int) -> tuple[float, int] | None:
 
 def bench_world(single_bodies: int = 40, batch_worlds: int = 512, batch_bodies: int = 8, steps: int = 200,
                 clone_repeats: int = 2000, highway_steps: int = 100,
-                recording_worlds: tuple[int, ...] = (1, 256)) -> dict[str, float | int | None]:
+                recording_worlds: tuple[int, ...] = (1, 256)) -> dict:
     """Run the measurements; returns a dict of figures (rates in steps/s, clone in µs, ratios)."""
     single = _rate(controlled_world(single_bodies, 1), steps)
     batched = _rate(controlled_world(batch_bodies, batch_worlds), max(steps // 4, 1))
