@@ -48,7 +48,7 @@ import numpy as np
 from simcars.replay import ConfigError, SceneError
 
 from .env_data import is_vehicle
-from .idm import MIN_GAP, IdmParams, Traffic, lane_changes, unsafe_changes
+from .idm import IdmParams, Traffic
 from .world import (
     INT,
     REAL,
@@ -62,8 +62,10 @@ from .world import (
     first_best,
     idm_speed_goals,
     lane_options,
+    mobil_lane_changes,
     reward_features,
     rewards,
+    unsafe_lane_changes,
 )
 
 __all__ = ["Background", "IdmBackground", "ReactiveBackground", "TrackBackground", "make_background"]
@@ -366,10 +368,9 @@ class IdmBackground(Background):
         chosen = columns[driven]
         real, p, g = world.state.real[:, 0], self.params, world.geometry
         real[_VG, chosen] = idm_speed_goals(
-            chosen, columns, self.desired[self.rows], p.min_desired_speed, real[_PX], real[_PY], real[_COS],
+            chosen, columns, self.desired[self.rows], float(p.min_desired_speed), real[_PX], real[_PY], real[_COS],
             real[_SIN], real[_VX], real[_VY], it[_PRESENT] == 1, world.state.lanes[0], it[_LG], g.half_length,
-            g.half_width, p.reach, p.time_headway, p.max_accel, p.comfort_decel, p.standstill, p.exponent, MIN_GAP,
-            SPEED_HORIZON_MIN)
+            g.half_width, float(p.reach), p.compiled(), SPEED_HORIZON_MIN)
         real[_FVG, chosen] = frame
 
     def _start(self, world, frame: int) -> None:
@@ -405,10 +406,15 @@ class IdmBackground(Background):
                   & traffic.present[columns] & (own >= 0))
         eligible = driven & (it[_LG, columns] == own) & (frame - self.changed[self.rows] >= self.cooldown)
         changing = driven & (it[_LG, columns] >= 0) & (it[_LG, columns] != own)
-        back = columns[changing][unsafe_changes(traffic, columns[changing], self.params)]
+        t, p = traffic, self.params
+        common = (t.px, t.py, t.cos_h, t.sin_h, t.present, t.goal, t.half_length, t.half_width, float(p.reach),
+                  p.compiled())
+        back = columns[changing][unsafe_lane_changes(columns[changing], t.speed, t.desired, t.lane, *common,
+                                                     float(p.safe_decel))]
         self.decisions += 1
         side = world.lane_index.left if self.decisions % 2 else world.lane_index.right
-        target = lane_changes(traffic, columns[eligible], (side[own[eligible]],), self.params)
+        target = mobil_lane_changes(columns[eligible], side[own[eligible]][None, :], t.speed, t.desired, t.lane,
+                                    *common, float(p.politeness), float(p.threshold), float(p.safe_decel))
         self.changed[self.rows[eligible][target >= 0]] = frame
         movers = np.concatenate([back, columns[eligible][target >= 0]])
         if len(movers):

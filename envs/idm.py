@@ -23,6 +23,10 @@ the first). A vehicle changing lanes (centre not yet in its goal lane) for which
 no longer holds (its follower there would brake harder than b_safe, or a bumper gap there is not positive) turns
 back to its current lane. Bodies whose desired speed is unknown (agents, replayed vehicles) count with v0 = their
 current speed (at least ``IdmParams.min_desired_speed``).
+
+The functions here are the readable statement of both; the ``idm`` background runs their compiled equivalents
+(``world.following``: ``idm_speed_goals``, ``mobil_lane_changes``, ``unsafe_lane_changes``), which give the same
+values bit for bit (``tests/envs/test_background_idm.py``).
 """
 
 from __future__ import annotations
@@ -72,6 +76,12 @@ class IdmParams:
     threshold: float = 0.2
     safe_decel: float = 4.0
     cooldown: float = 5.0
+
+    def compiled(self) -> tuple[float, ...]:
+        """The IDM's parameters as the compiled kernels take them (``world.following.idm_acceleration``): (T, a_max,
+        2·sqrt(a_max·b), s0, δ, the smallest bumper gap ``MIN_GAP``), floats."""
+        return (float(self.time_headway), float(self.max_accel), 2.0 * math.sqrt(self.max_accel * self.comfort_decel),
+                float(self.standstill), float(self.exponent), MIN_GAP)
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -28,7 +28,7 @@ from .controller import (
     safe_speed,
 )
 from .extraction import ExtractionParams, TimedAction, extract_actions, extract_all, recorded_speed
-from .following import idm_speed_goals, lane_neighbours
+from .following import idm_speed_goals, lane_neighbours, mobil_lane_changes, unsafe_lane_changes
 from .kernels import nearest_neighbours
 from .lanes import LaneIndex
 from .planner import (
@@ -57,5 +57,6 @@ __all__ = ["Action", "BodyMode", "Candidates", "ExtractionParams", "GAP_DECEL", 
            "MAX_TORQUE", "METRICS", "MIN_HEADWAY_SPEED", "Outcome", "Plan", "REAL", "RecordedOutputs",
            "RewardProfile", "SPEED_GOALS", "SPEED_HORIZON_MIN", "TimedAction", "World", "WorldConfig", "WorldState",
            "boxes_overlap", "candidate_grid", "extract_actions", "extract_all", "first_best", "idm_speed_goals",
-           "lane_neighbours", "lane_options", "nearest_neighbours", "planning_candidates", "recorded_outputs",
-           "recorded_speed", "reward_features", "rewards", "safe_speed", "simulate_candidates", "tracks_in_window"]
+           "lane_neighbours", "lane_options", "mobil_lane_changes", "nearest_neighbours", "planning_candidates",
+           "recorded_outputs", "recorded_speed", "reward_features", "rewards", "safe_speed", "simulate_candidates",
+           "tracks_in_window", "unsafe_lane_changes"]

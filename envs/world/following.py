@@ -74,8 +74,7 @@ def lane_neighbours(bodies, lane_a, lane_b, overlap, px, py, cos_h, sin_h, prese
 
 @_jit
 def idm_speed_goals(chosen, columns, desired, min_desired, px, py, cos_h, sin_h, vx, vy, present, lanes, goal,
-                    half_length, half_width, reach, time_headway, max_accel, comfort_decel, standstill, exponent,
-                    min_gap, horizon):
+                    half_length, half_width, reach, idm, horizon):
     """The speed goals (m/s) of one frame of the ``idm`` background for the driven bodies ``chosen`` (M,): with
     u = v·d each body's longitudinal speed and a its IDM acceleration behind its leader (``lane_neighbours`` in its
     own lane or lane goal, car following), max(u + a·horizon, 0) — ``envs.idm`` states the IDM, and these are the
@@ -86,11 +85,24 @@ def idm_speed_goals(chosen, columns, desired, min_desired, px, py, cos_h, sin_h,
             every other body's desired speed is max(u, min_desired).
         px, py, cos_h, sin_h, vx, vy: (N,) positions (m), heading cos/sin, velocities (m/s).  present: (N,) bool.
         lanes: (N, L) bool lane containment.  goal: (N,) int64 lane goal index (−1: none).
-        half_length, half_width: (N,) m.  reach: the neighbour search's reach (m).
-        time_headway (s), max_accel (m/s²), comfort_decel (m/s²), standstill (m), exponent, min_gap (m): the IDM.
-        horizon: s, the speed controller's horizon the acceleration is applied over.
+        half_length, half_width: (N,) m.  reach: the neighbour search's reach (m).  idm: the IDM's parameters
+            (``idm_acceleration``).  horizon: s, the speed controller's horizon the acceleration is applied over.
     """
-    count = len(px)
+    speed, v0, lane = traffic(columns, desired, min_desired, vx, vy, cos_h, sin_h, lanes)
+    leader, gap, _, _ = lane_neighbours(chosen, lane[chosen], goal[chosen], True, px, py, cos_h, sin_h, present, lane,
+                                        goal, half_length, half_width, reach)
+    goals = np.empty(len(chosen))
+    for m in range(len(chosen)):
+        i = chosen[m]
+        goals[m] = _maximum(speed[i] + follow(i, leader[m], gap[m], speed, v0, idm) * horizon, 0.0)
+    return goals
+
+
+@_jit
+def traffic(columns, desired, min_desired, vx, vy, cos_h, sin_h, lanes):
+    """``envs.idm.Traffic.of``'s per-body speeds u = v·d (m/s), desired speeds (``idm_speed_goals``' Args) and lane
+    index containing the centre (−1: none): (speed, v0, lane), each (N,)."""
+    count = len(vx)
     speed, v0, lane = np.empty(count), np.empty(count), np.full(count, -1, np.int64)
     for j in range(count):
         speed[j] = vx[j] * cos_h[j] + vy[j] * sin_h[j]
@@ -101,17 +113,76 @@ def idm_speed_goals(chosen, columns, desired, min_desired, px, py, cos_h, sin_h,
                 break
     for k in range(len(columns)):
         v0[columns[k]] = desired[k]
-    leader, gap, _, _ = lane_neighbours(chosen, lane[chosen], goal[chosen], True, px, py, cos_h, sin_h, present, lane,
-                                        goal, half_length, half_width, reach)
-    scale = 2.0 * np.sqrt(max_accel * comfort_decel)
-    goals = np.empty(len(chosen))
-    for m in range(len(chosen)):
+    return speed, v0, lane
+
+
+@_jit
+def idm_acceleration(speed, desired, gap, approach, idm):
+    """``envs.idm.idm_acceleration`` of one body (m/s²) with ``idm`` = (time headway T s, max accel a m/s²,
+    2·sqrt(a·b) m/s², standstill s0 m, exponent δ, min gap m)."""
+    time_headway, max_accel, scale, standstill, exponent, min_gap = idm
+    v = _maximum(speed, 0.0)
+    wanted = standstill + _maximum(v * time_headway + v * approach / scale, 0.0)
+    ratio = wanted / _maximum(gap, min_gap)
+    return max_accel * (1.0 - (v / desired) ** exponent - ratio * ratio)
+
+
+@_jit
+def follow(i, leader, gap, speed, v0, idm):
+    """``envs.idm.Traffic.follow`` of body i behind ``leader`` (−1: none) at bumper gap ``gap`` (m): m/s², with
+    speeds u (N,) and desired speeds ``v0`` (N,) m/s."""
+    lead, bumper = (speed[leader], gap) if leader >= 0 else (speed[i], np.inf)
+    return idm_acceleration(speed[i], v0[i], bumper, speed[i] - lead, idm)
+
+
+@_jit
+def mobil_lane_changes(chosen, targets, speed, v0, lane, px, py, cos_h, sin_h, present, goal, half_length,
+                       half_width, reach, idm, politeness, threshold, safe_decel):
+    """``envs.idm.lane_changes`` (MOBIL, ``envs.idm`` module docstring) of the bodies ``chosen`` (M,) in their lanes
+    ``lane[chosen]`` with candidate lanes ``targets`` (T, M) (−1: none; in order of preference): (M,) the lane index
+    to change to, −1 to stay. speed, v0, lane: ``traffic``; idm: as ``idm_acceleration``; politeness p,
+    threshold Δa_th (m/s²), safe_decel b_safe (m/s²)."""
+    count = len(chosen)
+    none = np.full(count, -1, np.int64)
+    leader, leader_gap, old, old_gap = lane_neighbours(chosen, lane[chosen], none, False, px, py, cos_h, sin_h,
+                                                       present, lane, goal, half_length, half_width, reach)
+    mine, old_gain = np.empty(count), np.zeros(count)
+    for m in range(count):
         i = chosen[m]
-        own = speed[i]
-        lead, bumper = (speed[leader[m]], gap[m]) if leader[m] >= 0 else (own, np.inf)
-        v = _maximum(own, 0.0)
-        wanted = standstill + _maximum(v * time_headway + v * (own - lead) / scale, 0.0)
-        ratio = wanted / _maximum(bumper, min_gap)
-        accel = max_accel * (1.0 - (v / v0[i]) ** exponent - ratio * ratio)
-        goals[m] = _maximum(own + accel * horizon, 0.0)
-    return goals
+        mine[m] = follow(i, leader[m], leader_gap[m], speed, v0, idm)
+        if old[m] >= 0:
+            then = follow(old[m], leader[m], old_gap[m] + 2.0 * half_length[i] + leader_gap[m], speed, v0, idm)
+            old_gain[m] = then - follow(old[m], i, old_gap[m], speed, v0, idm)
+    best, changes = np.full(count, -np.inf), none.copy()
+    for t in range(targets.shape[0]):
+        target = targets[t]
+        ahead, ahead_gap, new, new_gap = lane_neighbours(chosen, target, none, False, px, py, cos_h, sin_h, present,
+                                                         lane, goal, half_length, half_width, reach)
+        for m in range(count):
+            i = chosen[m]
+            gain = follow(i, ahead[m], ahead_gap[m], speed, v0, idm) - mine[m]
+            behind = new[m] if new[m] >= 0 else 0
+            new_then = follow(behind, i, new_gap[m], speed, v0, idm)
+            new_now = follow(behind, ahead[m], new_gap[m] + 2.0 * half_length[i] + ahead_gap[m], speed, v0, idm)
+            incentive = gain + politeness * ((new_then - new_now if new[m] >= 0 else 0.0) + old_gain[m])
+            safe = (new[m] < 0 or new_then >= -safe_decel) and new_gap[m] > 0.0 and ahead_gap[m] > 0.0
+            if target[m] >= 0 and safe and incentive > threshold and incentive > best[m]:
+                best[m], changes[m] = incentive, target[m]
+    return changes
+
+
+@_jit
+def unsafe_lane_changes(chosen, speed, v0, lane, px, py, cos_h, sin_h, present, goal, half_length, half_width,
+                        reach, idm, safe_decel):
+    """``envs.idm.unsafe_changes``: (M,) bool, the bodies ``chosen`` changing to their lane goal for which that
+    lane's rear condition fails (the new follower would brake harder than b_safe, or a gap is not positive)."""
+    count = len(chosen)
+    _, ahead_gap, behind, behind_gap = lane_neighbours(chosen, goal[chosen], np.full(count, -1, np.int64), False, px,
+                                                       py, cos_h, sin_h, present, lane, goal, half_length, half_width,
+                                                       reach)
+    unsafe = np.empty(count, np.bool_)
+    for m in range(count):
+        braking = follow(behind[m] if behind[m] >= 0 else 0, chosen[m], behind_gap[m], speed, v0, idm)
+        unsafe[m] = (behind[m] >= 0 and braking < -safe_decel) or not behind_gap[m] > 0.0 \
+            or not ahead_gap[m] > 0.0
+    return unsafe

@@ -144,8 +144,9 @@ def _entries(mask):
 
 @kernel
 def _controls(real, ints, frame, body, replayed_frame, torque_in, steer_in, centre_y, frame_ms, dt, max_torque):
-    """``Stepping._simulate`` up to the dynamics for the simulated entries (worlds, bodies): (worlds, bodies,
-    torque, steer, phi), the controls T (N·m), δ (rad) and term φ of each entry from the state at ``frame``."""
+    """``Stepping._simulate`` up to the dynamics: (simulated, worlds, bodies, torque, steer, phi) — the (B, N) mask of
+    the simulated entries, the entries (worlds, bodies) and their controls T (N·m), δ (rad) and term φ from the state
+    at ``frame``."""
     simulated = (ints[_MODE] == _CONTROLLED) & (ints[_START] <= frame)
     worlds, bodies = _entries(simulated)
     mass, wheel_radius = body[MASS], body[WHEEL_RADIUS]
@@ -342,8 +343,9 @@ def _dynamics(real, ints, worlds, bodies, torque, steer, phi, body, recorded, re
 
 @kernel
 def world_step(real, ints, lanes, frame, body, pair, bands, neighbours, recorded, recorded_present, recorded_velocity,
-         recorded_row, replayed, rep_values, rep_present, rep_velocity, rep_cos, rep_sin, rep_constants, rep_row,
-         torque_in, steer_in, frame_ms, dt, max_torque, exact, penetration, table, mirrored, cos_table, sin_table):
+               recorded_row, replayed, rep_values, rep_present, rep_velocity, rep_cos, rep_sin, rep_constants,
+               rep_row, torque_in, steer_in, frame_ms, dt, max_torque, exact, penetration, table, mirrored, cos_table,
+               sin_table):
     """One World step from ``frame`` to frame + 1, in place (module docstring).
 
     Args:

@@ -10,8 +10,17 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import simcars.envs as envs
-from simcars.envs.idm import MIN_GAP, IdmParams, Traffic, idm_acceleration
-from simcars.envs.world import INT, REAL, SPEED_HORIZON_MIN, BodyMode, idm_speed_goals, lane_neighbours
+from simcars.envs.idm import IdmParams, Traffic, idm_acceleration, lane_changes, unsafe_changes
+from simcars.envs.world import (
+    INT,
+    REAL,
+    SPEED_HORIZON_MIN,
+    BodyMode,
+    idm_speed_goals,
+    lane_neighbours,
+    mobil_lane_changes,
+    unsafe_lane_changes,
+)
 from simcars.replay import ConfigError, Recording, RecordingMeta, Track
 from simcars.replay.highd_map import highd_road_map
 
@@ -134,30 +143,39 @@ def test_lane_neighbours_equal_a_numpy_search():
             np.testing.assert_allclose(gaps, np.where(expected >= 0, gap[bodies, np.maximum(expected, 0)], np.inf))
 
 
-def test_compiled_speed_goals_equal_the_numpy_idm():
-    """Over an episode of the built-in recording with the idm background, every frame's compiled speed goals of the
-    driven vehicles are those of ``Traffic`` and ``idm_acceleration`` (numpy), bit for bit."""
+def test_compiled_idm_and_mobil_equal_the_numpy_statement():
+    """Over an episode of the built-in recording with the idm background, at every decision the compiled speed goals,
+    MOBIL lane changes (to either neighbour lane) and unsafe-change tests of the driven vehicles are those of
+    ``envs.idm``'s numpy functions, bit for bit."""
     first = int(envs.parallel_env(background="idm").agent_ids[0])
     env = envs.parallel_env(background="idm", duration=8.0, agents=[first])
     env.reset(seed=0)
-    background, compared = env._background, 0
+    background, compared, changes = env._background, 0, 0
     while env.agents:
         env.step({a: env.keep_action(a) for a in env.agents})
         world, p = env.world, background.params
-        it, real = world.state.ints[:, 0], world.state.real[:, 0]
+        it = world.state.ints[:, 0]
         columns = background.vehicle_columns
         chosen = columns[(it[INT["mode"], columns] == int(BodyMode.CONTROLLED)) & (it[INT["present"], columns] == 1)]
-        traffic = Traffic.of(world, columns, background.desired[background.rows], p.min_desired_speed)
-        expected = np.maximum(traffic.speed[chosen] + traffic.accelerations(chosen, p) * SPEED_HORIZON_MIN, 0.0)
+        t = Traffic.of(world, columns, background.desired[background.rows], p.min_desired_speed)
+        common = (t.px, t.py, t.cos_h, t.sin_h, t.present, t.goal, t.half_length, t.half_width, p.reach,
+                  p.compiled())
+        expected = np.maximum(t.speed[chosen] + t.accelerations(chosen, p) * SPEED_HORIZON_MIN, 0.0)
+        real = world.state.real[:, 0]
         got = idm_speed_goals(chosen, columns, background.desired[background.rows], p.min_desired_speed,
                               real[REAL["px"]], real[REAL["py"]], real[REAL["cos_h"]], real[REAL["sin_h"]],
-                              real[REAL["vx"]], real[REAL["vy"]], it[INT["present"]] == 1, world.state.lanes[0],
-                              it[INT["lane_goal"]], world.geometry.half_length, world.geometry.half_width, p.reach,
-                              p.time_headway, p.max_accel, p.comfort_decel, p.standstill, p.exponent, MIN_GAP,
-                              SPEED_HORIZON_MIN)
+                              real[REAL["vx"]], real[REAL["vy"]], t.present, world.state.lanes[0], t.goal,
+                              t.half_length, t.half_width, p.reach, p.compiled(), SPEED_HORIZON_MIN)
         np.testing.assert_array_equal(got.view(np.uint64), expected.view(np.uint64))
-        compared += len(chosen)
-    assert compared > 500                                       # dozens of driven vehicles over the episode
+        on_lane = chosen[t.lane[chosen] >= 0]
+        targets = np.stack([world.lane_index.left[t.lane[on_lane]], world.lane_index.right[t.lane[on_lane]]])
+        lanes = mobil_lane_changes(on_lane, targets, t.speed, t.desired, t.lane, *common, p.politeness, p.threshold,
+                                   p.safe_decel)
+        np.testing.assert_array_equal(lanes, lane_changes(t, on_lane, tuple(targets), p))
+        np.testing.assert_array_equal(unsafe_lane_changes(on_lane, t.speed, t.desired, t.lane, *common, p.safe_decel),
+                                      unsafe_changes(t, on_lane, p))
+        compared, changes = compared + len(chosen), changes + int((lanes >= 0).sum())
+    assert compared > 500 and changes > 0              # dozens of driven vehicles, some of them changing lanes
 
 
 def test_the_environments_pass_their_api_checks_with_the_idm_background():
