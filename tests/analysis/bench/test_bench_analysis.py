@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import pytest
-
 from simcars.analysis.bench.analysis import bench_analysis, format_bench_analysis
 from simcars.analysis.discovery import analyse_scene
 from simcars.replay.builtin import builtin_scenes_dir
@@ -33,10 +31,30 @@ def test_the_profile_splits_own_time_into_kernels_numpy_and_python():
     assert {"simcars.envs.world.stepping", "simcars.analysis.twin_sweep"} <= set(figures["python_s"])
     assert all(seconds >= 0 for seconds in figures["kernels_s"].values())
     assert set(figures["phases_s"]) == {"extraction", "learning", "twin_worlds"}
-    # every profile row is counted once (rows are told apart by file, line and name, not by name alone)
-    assert sum(figures["parts_s"].values()) == pytest.approx(figures["profiled_s"], rel=0.2)
     text = format_profile(figures)
     assert "compiled kernels" in text and "largest Python functions" in text
+
+
+def test_the_profile_tells_same_named_functions_apart():
+    """Profile rows are told apart by file, line and name: two functions of one name in two modules both count."""
+    import cProfile
+    import pstats
+
+    from simcars.analysis.bench.profile import _own_times
+
+    functions = []
+    for module in ("first", "second"):
+        namespace: dict = {}
+        exec(compile("def work():\n    return sum(range(20000))\n", f"/src/simcars/{module}.py", "exec"), namespace)
+        functions.append(namespace["work"])
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for work in functions:
+        work()
+    profiler.disable()
+    parts, top = _own_times(pstats.Stats(profiler))
+    assert {"simcars.first", "simcars.second"} <= set(parts["python"])
+    assert {"simcars.first.work:1", "simcars.second.work:1"} <= {row[0] for row in top}
 
 
 def test_the_dense_traffic_bench_reports_both_traffics_and_their_ratio():
